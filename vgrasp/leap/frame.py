@@ -1,0 +1,266 @@
+"""The one validated frame type every input source produces.
+
+A :class:`Frame` holds zero or more :class:`HandFrame` s in SI units and world axes (z-up). Values are
+converted from Leap units exactly once, in :meth:`HandFrame.from_leap`. Construction validates
+everything; a bad value raises :class:`FrameError` whose ``reason`` is a short key that readers count
+per frame (see :data:`DROP_REASONS`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from ..units import FINGERS, MM, US, leap_point_to_world, leap_vector_to_world, palm_basis
+
+#: Why a frame (or a hand in it) was dropped. Readers and filters count drops under these keys.
+DROP_REASONS: tuple[str, ...] = (
+    "no_hand",  # a frame without any (valid) hand
+    "non_finite",  # NaN or inf anywhere in a hand
+    "bad_shape",  # a field with the wrong length / nesting, or the wrong type
+    "zero_normal",  # palm normal or direction of (near) zero length, or parallel to each other
+    "missing_finger",  # a hand without all five fingers
+    "bad_side",  # hand type is neither "right" nor "left"
+    "duplicate_timestamp",  # same timestamp as the previous frame
+    "backwards_timestamp",  # timestamp earlier than the previous frame
+    "velocity_cutoff",  # seed 001 eqs 5-6: palm jumped further than V_cutoff
+    "malformed",  # a frame that is not an object / lacks required keys
+)
+
+SIDES = ("right", "left")
+
+#: A unit vector from the device may be off by rounding; beyond this relative error it is refused.
+UNIT_TOLERANCE = 0.05
+#: Below this length (unitless, of a nominally unit vector) a normal/direction counts as zero.
+ZERO_VECTOR = 0.5
+
+
+class FrameError(ValueError):
+    """A frame or hand failed validation. ``reason`` is one of :data:`DROP_REASONS`."""
+
+    def __init__(self, reason: str, message: str):
+        if reason not in DROP_REASONS:
+            raise ValueError(f"unknown drop reason {reason!r}")
+        super().__init__(message)
+        self.reason = reason
+
+
+def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise FrameError("bad_shape", f"{name} must be numbers of shape {shape}, got {value!r:.80}") from exc
+    if a.shape != shape:
+        raise FrameError("bad_shape", f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise FrameError("non_finite", f"{name} has non-finite values")
+    a.setflags(write=False)
+    return a
+
+
+def _unit(name: str, value) -> np.ndarray:
+    a = _array(name, value, (3,))
+    n = float(np.linalg.norm(a))
+    if n < ZERO_VECTOR:
+        raise FrameError("zero_normal", f"{name} must be a unit 3-vector, got {np.round(a, 6).tolist()}")
+    if abs(n - 1.0) > UNIT_TOLERANCE:
+        raise FrameError("bad_shape", f"{name} must be a unit 3-vector, got length {n:.4f}")
+    a = a / n
+    a.setflags(write=False)
+    return a
+
+
+def _strength(name: str, value) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise FrameError("bad_shape", f"{name} must be a number, got {value!r:.40}") from exc
+    if not np.isfinite(v):
+        raise FrameError("non_finite", f"{name} is not finite")
+    return min(1.0, max(0.0, v))
+
+
+@dataclass(frozen=True, eq=False)
+class HandFrame:
+    """One tracked hand in world coordinates (metres, z-up).
+
+    Attributes
+    ----------
+    side : "right" | "left"
+    hand_id : int
+        The device's hand id; a new id means the device refitted its hand model (SPEC §3).
+    palm_position : (3,) m
+    palm_normal : (3,) unit, out of the palm
+    palm_direction : (3,) unit, from the palm toward the fingers
+    palm_velocity : (3,) m/s
+    joints : (5, 4, 3) m
+        Per finger (thumb..pinky) the joints mcp, pip, dip, tip. For the thumb, Leap's zero-length
+        metacarpal means ``mcp`` is the anatomical CMC joint and mcp→pip the anatomical metacarpal.
+    carp : (5, 3) m or None
+        Carpal (metacarpal base) positions when the source has them (layout 2).
+    bases : (5, 4, 3, 3) or None
+        Per finger and bone (metacarpal, proximal, intermediate, distal) the device's bone basis, rows
+        = the basis x, y, z axes in world coordinates, when the source has them.
+    grab_strength, pinch_strength : float in [0, 1] or None
+        The device's own values when present.
+    extended : tuple of 5 bool or None
+        The device's per-finger ``extended`` flags when present.
+    confidence : float in [0, 1]
+    """
+
+    side: str
+    hand_id: int
+    palm_position: np.ndarray
+    palm_normal: np.ndarray
+    palm_direction: np.ndarray
+    palm_velocity: np.ndarray
+    joints: np.ndarray
+    carp: np.ndarray | None = None
+    bases: np.ndarray | None = None
+    grab_strength: float | None = None
+    pinch_strength: float | None = None
+    extended: tuple[bool, ...] | None = None
+    confidence: float = 1.0
+    palm2world: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if self.side not in SIDES:
+            raise FrameError("bad_side", f"hand side must be 'right' or 'left', got {self.side!r:.40}")
+        try:
+            hid = int(self.hand_id)
+        except (TypeError, ValueError) as exc:
+            raise FrameError("bad_shape", f"hand id must be an integer, got {self.hand_id!r:.40}") from exc
+        set_ = object.__setattr__
+        set_(self, "hand_id", hid)
+        set_(self, "palm_position", _array("palm_position", self.palm_position, (3,)))
+        set_(self, "palm_normal", _unit("palm_normal", self.palm_normal))
+        set_(self, "palm_direction", _unit("palm_direction", self.palm_direction))
+        set_(self, "palm_velocity", _array("palm_velocity", self.palm_velocity, (3,)))
+        set_(self, "joints", _array("joints", self.joints, (5, 4, 3)))
+        if self.carp is not None:
+            set_(self, "carp", _array("carp", self.carp, (5, 3)))
+        if self.bases is not None:
+            set_(self, "bases", _array("bases", self.bases, (5, 4, 3, 3)))
+        set_(self, "grab_strength", _strength("grab_strength", self.grab_strength))
+        set_(self, "pinch_strength", _strength("pinch_strength", self.pinch_strength))
+        if self.extended is not None:
+            ext = tuple(bool(e) for e in self.extended)
+            if len(ext) != 5:
+                raise FrameError("bad_shape", f"extended must have 5 flags, got {len(ext)}")
+            set_(self, "extended", ext)
+        conf = _strength("confidence", self.confidence)
+        set_(self, "confidence", 1.0 if conf is None else conf)
+        if abs(float(self.palm_normal @ self.palm_direction)) > 0.5:
+            raise FrameError("zero_normal", "palm normal and direction are nearly parallel")
+        p2w = palm_basis(self.palm_normal, self.palm_direction)
+        p2w.setflags(write=False)
+        set_(self, "palm2world", p2w)
+
+    @classmethod
+    def from_leap(
+        cls,
+        *,
+        side: str,
+        hand_id: int,
+        palm_position_mm,
+        palm_normal,
+        palm_direction,
+        palm_velocity_mm_s=(0.0, 0.0, 0.0),
+        joints_mm,
+        carp_mm=None,
+        bases=None,
+        grab_strength=None,
+        pinch_strength=None,
+        extended=None,
+        confidence=1.0,
+    ) -> "HandFrame":
+        """Build a hand from Leap-frame values (mm, y-up) — the one place units and axes change.
+
+        ``joints_mm`` is ``(5, 4, 3)`` (mcp, pip, dip, tip per finger, thumb first); ``bases`` is
+        ``(5, 4, 3, 3)`` with rows = basis axes in Leap coordinates.
+        """
+        conv = []
+        for name, value, shape in (
+            ("palm_position", palm_position_mm, (3,)),
+            ("palm_normal", palm_normal, (3,)),
+            ("palm_direction", palm_direction, (3,)),
+            ("palm_velocity", palm_velocity_mm_s, (3,)),
+            ("joints", joints_mm, (5, 4, 3)),
+        ):
+            conv.append(_array(name, value, shape))
+        pos, nrm, drc, vel, jts = conv
+        carp = None if carp_mm is None else leap_point_to_world(_array("carp", carp_mm, (5, 3)))
+        b = None if bases is None else leap_vector_to_world(_array("bases", bases, (5, 4, 3, 3)))
+        return cls(
+            side=side,
+            hand_id=hand_id,
+            palm_position=leap_point_to_world(pos),
+            palm_normal=leap_vector_to_world(nrm),
+            palm_direction=leap_vector_to_world(drc),
+            palm_velocity=leap_vector_to_world(vel) * MM,
+            joints=leap_point_to_world(jts),
+            carp=carp,
+            bases=b,
+            grab_strength=grab_strength,
+            pinch_strength=pinch_strength,
+            extended=extended,
+            confidence=confidence,
+        )
+
+    @property
+    def tips(self) -> np.ndarray:
+        """Fingertip positions ``(5, 3)`` m, thumb first."""
+        return self.joints[:, 3]
+
+    def finger(self, name: str) -> np.ndarray:
+        """Joint positions ``(4, 3)`` of one finger by name."""
+        return self.joints[FINGERS.index(name)]
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One tracking frame: a timestamp (s) and the valid hands in it (at most one per side)."""
+
+    timestamp: float
+    frame_id: int = 0
+    hands: tuple[HandFrame, ...] = ()
+
+    def __post_init__(self):
+        try:
+            t = float(self.timestamp)
+        except (TypeError, ValueError) as exc:
+            raise FrameError("malformed", f"timestamp must be a number, got {self.timestamp!r:.40}") from exc
+        if not np.isfinite(t):
+            raise FrameError("non_finite", "timestamp is not finite")
+        object.__setattr__(self, "timestamp", t)
+        object.__setattr__(self, "hands", tuple(self.hands))
+        sides = [h.side for h in self.hands]
+        if len(set(sides)) != len(sides):
+            raise FrameError("bad_side", f"two hands of the same side in one frame: {sides}")
+
+    @staticmethod
+    def leap_timestamp(us) -> float:
+        """Leap microseconds -> seconds."""
+        return float(us) * US
+
+    def hand(self, side: str) -> HandFrame | None:
+        """The hand of that side, or ``None``."""
+        for h in self.hands:
+            if h.side == side:
+                return h
+        return None
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return tuple(h.side for h in self.hands)
+
+
+def count_reasons(errors: Iterable[FrameError]) -> dict[str, int]:
+    """Histogram of drop reasons."""
+    out: dict[str, int] = {}
+    for e in errors:
+        out[e.reason] = out.get(e.reason, 0) + 1
+    return out

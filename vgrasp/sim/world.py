@@ -1,0 +1,114 @@
+"""The simulation world: the one owner of a PyBullet client.
+
+Everything that touches physics receives a :class:`Sim` (or its ``client``); there is no global
+client id and no module-level ``pybullet`` call outside this package.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+from ..units import GRAVITY
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics settings.
+
+    timestep_s
+        One physics step. 1/240 s is PyBullet's default and what its contact model is tuned for.
+    solver_iterations
+        Constraint solver iterations per step. 50 is PyBullet's default; fewer make the palm
+        constraint and finger motors softer (SPEC §7: 131 µs/step at 10 vs ~300 µs at 50).
+    gravity
+        m/s² along −z.
+    """
+
+    timestep_s: float = 1.0 / 240.0
+    solver_iterations: int = 50
+    gravity: float = GRAVITY
+
+    def __post_init__(self):
+        if not (0 < self.timestep_s <= 0.05):
+            raise ValueError(f"timestep_s must be in (0, 0.05], got {self.timestep_s}")
+        if not (1 <= self.solver_iterations <= 1000):
+            raise ValueError(f"solver_iterations must be in [1, 1000], got {self.solver_iterations}")
+        if not np.isfinite(self.gravity):
+            raise ValueError(f"gravity must be finite, got {self.gravity}")
+
+
+class Sim:
+    """A headless (DIRECT) or GUI PyBullet world.
+
+    Use as a context manager, or call :meth:`close`; a closed Sim cannot be used again.
+    """
+
+    def __init__(self, config: SimConfig | None = None, *, gui: bool = False):
+        self.config = config or SimConfig()
+        mode = pybullet.GUI if gui else pybullet.DIRECT
+        self.client = BulletClient(connection_mode=mode)
+        self._closed = False
+        self.reset()
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Empty the world and re-apply the physics settings."""
+        c = self.client
+        c.resetSimulation()
+        c.setAdditionalSearchPath(pybullet_data.getDataPath())
+        c.setGravity(0, 0, -self.config.gravity)
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=self.config.timestep_s,
+            numSolverIterations=self.config.solver_iterations,
+            deterministicOverlappingPairs=1,
+        )
+        self.time_s = 0.0
+        self.steps = 0
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            try:
+                self.client.disconnect()
+            except pybullet.error:  # already gone
+                pass
+
+    def __enter__(self) -> "Sim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- stepping ------------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps of ``config.timestep_s``."""
+        step = self.client.stepSimulation
+        for _ in range(n):
+            step()
+        self.steps += n
+        self.time_s += n * self.config.timestep_s
+
+    # -- scene helpers ---------------------------------------------------------------------------
+    def add_ground(self) -> int:
+        """A static plane at z = 0."""
+        return self.client.loadURDF("plane.urdf", useFixedBase=True)
+
+    def add_box(self, half_extents, position, *, mass: float = 0.0, rgba=(0.6, 0.6, 0.6, 1.0),
+                friction: float = 1.0) -> int:
+        """A box; ``mass = 0`` makes it static. Returns the body id."""
+        c = self.client
+        col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=list(half_extents))
+        vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half_extents), rgbaColor=list(rgba))
+        body = c.createMultiBody(mass, col, vis, basePosition=list(position))
+        c.changeDynamics(body, -1, lateralFriction=friction)
+        return body

@@ -1,0 +1,135 @@
+"""Units, frames and the small rotation helpers every layer shares.
+
+Conventions (see ``docs/conventions.md``):
+
+* SI inside: metres, kilograms, seconds, newtons, radians.
+* The simulation world is z-up (PyBullet). Quaternions are ``(x, y, z, w)`` as PyBullet.
+* Leap Motion data is millimetres and microseconds in the Leap frame (x right, y up, z toward the
+  user). It is converted once, where it enters (:func:`leap_point_to_world`), with
+  ``world x = leap x``, ``world y = -leap z`` (away from the user), ``world z = leap y``.
+* Transforms are named ``a2b``: ``palm2world`` maps palm coordinates into world coordinates.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Finger names in Leap order (Leap ``type`` 0..4).
+FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "pinky")
+#: Joint positions stored per finger, base to tip. ``carp`` is only known in layout-2 files.
+JOINTS: tuple[str, ...] = ("mcp", "pip", "dip", "tip")
+
+MM = 1e-3  #: one millimetre in metres
+US = 1e-6  #: one microsecond in seconds
+GRAVITY = 9.81  #: m/s², standard gravity (ISO 80000-3 rounds 9.80665; 9.81 is PyBullet's usual value)
+
+#: Rotation taking Leap axes to world axes (a proper rotation, det = +1).
+LEAP2WORLD_ROT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def leap_vector_to_world(v) -> np.ndarray:
+    """Rotate Leap-frame direction(s) ``(..., 3)`` into world axes (no scaling)."""
+    v = np.asarray(v, dtype=float)
+    return v @ LEAP2WORLD_ROT.T
+
+
+def leap_point_to_world(p_mm) -> np.ndarray:
+    """Leap-frame point(s) in mm ``(..., 3)`` -> world metres ``(..., 3)`` (device at the origin)."""
+    return leap_vector_to_world(p_mm) * MM
+
+
+def world_point_to_leap(p_m) -> np.ndarray:
+    """Inverse of :func:`leap_point_to_world`: world metres -> Leap mm."""
+    p = np.asarray(p_m, dtype=float)
+    return (p @ LEAP2WORLD_ROT) / MM
+
+
+def normalize(v, eps: float = 1e-12) -> np.ndarray:
+    """Unit vector(s) along ``v`` (last axis). Raises ``ValueError`` for a zero vector."""
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    if np.any(n < eps):
+        raise ValueError(f"cannot normalise a zero vector, got {np.round(v, 6).tolist()}")
+    return v / n
+
+
+def palm_basis(normal, direction) -> np.ndarray:
+    """Rotation matrix ``palm2world`` (3×3, columns = palm axes in world).
+
+    Palm axes: ``y`` = palm normal (out of the palm), ``z`` = palm direction (toward the fingers),
+    ``x = y × z``. ``direction`` is orthogonalised against ``normal``.
+    """
+    y = normalize(normal)
+    z = np.asarray(direction, dtype=float)
+    z = normalize(z - (z @ y) * y)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=-1)
+
+
+def mat_to_quat(m) -> np.ndarray:
+    """Rotation matrix (3×3) -> quaternion ``(x, y, z, w)`` with ``w >= 0``."""
+    m = np.asarray(m, dtype=float)
+    t = m[0, 0] + m[1, 1] + m[2, 2]
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
+    q = np.array([x, y, z, w])
+    q /= np.linalg.norm(q)
+    return -q if q[3] < 0 else q
+
+
+def quat_to_mat(q) -> np.ndarray:
+    """Quaternion ``(x, y, z, w)`` -> rotation matrix (3×3)."""
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_mul(a, b) -> np.ndarray:
+    """Hamilton product ``a ⊗ b`` of ``(x, y, z, w)`` quaternions."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def quat_inv(q) -> np.ndarray:
+    """Inverse of a unit quaternion ``(x, y, z, w)``."""
+    x, y, z, w = q
+    return np.array([-x, -y, -z, w])
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1.0, 0], [-s, 0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
