@@ -26,17 +26,32 @@ class SimConfig:
         constraint and finger motors softer (SPEC §7: 131 µs/step at 10 vs ~300 µs at 50).
     gravity
         m/s² along −z.
+    constraint_erp
+        Error reduction per step of non-contact constraints (the palm coupling, joint limits).
+        PyBullet ignores the per-constraint ``erp`` of ``changeConstraint`` for multibodies and uses
+        this global one (measured: a 1 cm palm target step closes 20 %/step at its default 0.2,
+        80 % at 0.8). 0.8 follows tracked motion within a step yet stays stable.
+    contact_erp, friction_erp
+        PyBullet's contact and friction error reduction, kept at 0.2 explicitly so that changing
+        ``constraint_erp`` never changes contact behaviour.
     """
 
     timestep_s: float = 1.0 / 240.0
     solver_iterations: int = 50
     gravity: float = GRAVITY
+    constraint_erp: float = 0.8
+    contact_erp: float = 0.2
+    friction_erp: float = 0.2
 
     def __post_init__(self):
         if not (0 < self.timestep_s <= 0.05):
             raise ValueError(f"timestep_s must be in (0, 0.05], got {self.timestep_s}")
         if not (1 <= self.solver_iterations <= 1000):
             raise ValueError(f"solver_iterations must be in [1, 1000], got {self.solver_iterations}")
+        for name in ("constraint_erp", "contact_erp", "friction_erp"):
+            v = getattr(self, name)
+            if not (0 < v <= 1):
+                raise ValueError(f"{name} must be in (0, 1], got {v}")
         if not np.isfinite(self.gravity):
             raise ValueError(f"gravity must be finite, got {self.gravity}")
 
@@ -65,6 +80,9 @@ class Sim:
             fixedTimeStep=self.config.timestep_s,
             numSolverIterations=self.config.solver_iterations,
             deterministicOverlappingPairs=1,
+            erp=self.config.constraint_erp,
+            contactERP=self.config.contact_erp,
+            frictionERP=self.config.friction_erp,
         )
         self.time_s = 0.0
         self.steps = 0

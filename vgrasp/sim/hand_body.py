@@ -1,0 +1,201 @@
+"""The physics hand: a :class:`~vgrasp.hand.HandModel` put into a :class:`~vgrasp.sim.Sim`.
+
+The palm follows the tracked pose through a fixed constraint with bounded force, the fingers through
+bounded position motors, so the hand collides with objects instead of passing through them.
+After every step :meth:`HandBody.check` looks for what PyBullet does not report — non-finite
+state (NaN spreads silently), links at PyBullet's 100 m/s speed cap, a hand far from its tracked
+pose — and :meth:`HandBody.recover` resets the hand to the tracked pose; the counts are kept.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from ..hand.model import HandModel
+from ..hand.urdf import hand_urdf, link_bones
+from ..units import mat_to_quat, quat_to_mat
+from .world import Sim
+
+#: PyBullet clamps every link's linear speed at 100 m/s without a warning (SPEC §7). A link moving
+#: at 95 % of it is treated as having hit the cap.
+SPEED_CAP = 100.0
+SPEED_CAP_FRACTION = 0.95
+
+#: Reasons :meth:`HandBody.check` reports.
+FAULTS = ("non_finite", "speed_cap", "far_from_target")
+
+
+@dataclass(frozen=True)
+class HandBodyConfig:
+    """How the physics hand follows the tracking.
+
+    palm_max_force_n
+        Bound of the palm constraint's force (N). 60 N lets a 0.4 kg hand follow Leap's fastest
+        palm motions in the shared recordings (flapping: up to ~50 m/s²) with gravity, while a table
+        or object can still stop it (a hand pressing 60 N is a firm push).
+    finger_max_torque_nm
+        Bound of each finger motor (N m). Human fingertip forces of 10–40 N at ~5 cm lever arms
+        are 0.5–2 N m at the MCP; 1.0 N m per joint.
+    finger_position_gain, finger_velocity_gain
+        PyBullet position-motor gains (kp, kd): kp = 1 corrects the whole angle error in one step.
+    far_from_target_m
+        A palm further than this from its tracked position after a step counts as a fault
+        (an object or the world pinned it; 10 cm is beyond any contact penetration).
+    friction
+        The hand's lateral friction. A contact's coefficient is the product of both bodies'
+        (SPEC §7), so the hand keeps 1.0 and an object's μ is the pair's coefficient.
+    """
+
+    palm_max_force_n: float = 60.0
+    finger_max_torque_nm: float = 1.0
+    finger_position_gain: float = 1.0
+    finger_velocity_gain: float = 0.3
+    far_from_target_m: float = 0.10
+    friction: float = 1.0
+
+    def __post_init__(self):
+        for name in ("palm_max_force_n", "finger_max_torque_nm", "far_from_target_m"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v}")
+        for name in ("finger_position_gain", "finger_velocity_gain"):
+            v = getattr(self, name)
+            if not (0 <= v <= 10):
+                raise ValueError(f"{name} must be in [0, 10], got {v}")
+        if not (0 <= self.friction <= 10):
+            raise ValueError(f"friction must be in [0, 10], got {self.friction}")
+
+
+def _urdf_file(model: HandModel) -> str:
+    """Write the model's URDF to a content-addressed file (reused across Sims) and return its path."""
+    text = hand_urdf(model)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    folder = Path(os.environ.get("VGRASP_CACHE", Path(tempfile.gettempdir()) / "vgrasp-cache")) / "hands"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{model.name}-{digest}.urdf"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)  # atomic: a killed run never leaves half a file
+    return str(path)
+
+
+class HandBody:
+    """A hand model in a Sim, driven toward tracked poses.
+
+    Parameters
+    ----------
+    sim : Sim
+    model : HandModel
+    palm_position : (3,) m, palm2world : (3, 3)
+        Initial pose (the constraint's first target).
+    angles : (5, 4) rad, optional
+        Initial joint angles (default: zero).
+    """
+
+    def __init__(self, sim: Sim, model: HandModel, palm_position=(0, 0, 0.3), palm2world=np.eye(3),
+                 angles=None, config: HandBodyConfig | None = None):
+        self.sim = sim
+        self.model = model
+        self.config = config or HandBodyConfig()
+        c = sim.client
+        orn = mat_to_quat(palm2world)
+        self.body = c.loadURDF(_urdf_file(model), basePosition=list(palm_position), baseOrientation=orn.tolist(),
+                               flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        self.n_joints = c.getNumJoints(self.body)
+        if self.n_joints != 20:
+            raise RuntimeError(f"hand URDF must have 20 joints, PyBullet loaded {self.n_joints}")
+        self.joints = list(range(self.n_joints))
+        self.link_map = link_bones()  # link index -> (finger, bone)
+        self.distal_links = [4 * i + 3 for i in range(5)]
+        self._tip_offsets = np.array([[0.0, 0.0, f.lengths[2]] for f in model.fingers])
+        for link in [-1, *self.joints]:
+            c.changeDynamics(self.body, link, lateralFriction=self.config.friction, linearDamping=0.0,
+                             angularDamping=0.0, jointDamping=0.0)
+        # disable the default velocity motors so only our position motors act
+        self.constraint = c.createConstraint(self.body, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                             list(palm_position), childFrameOrientation=orn.tolist())
+        self.faults = {k: 0 for k in FAULTS}
+        self._forces = [self.config.finger_max_torque_nm] * self.n_joints
+        self._kp = [self.config.finger_position_gain] * self.n_joints
+        self._kd = [self.config.finger_velocity_gain] * self.n_joints
+        self.target_position = np.array(palm_position, dtype=float)
+        self.target_orientation = orn
+        self.target_angles = np.zeros((5, 4)) if angles is None else model.clamp(angles)
+        self.reset_to(palm_position, palm2world, self.target_angles)
+
+    # -- driving ---------------------------------------------------------------------------------
+    def drive(self, palm_position, palm2world, angles, angle_rates=None) -> None:
+        """Set the targets: palm pose (constraint) and joint angles (motors), clamped to the limits."""
+        c = self.sim.client
+        orn = mat_to_quat(palm2world)
+        q = self.model.clamp(angles)
+        self.target_position = np.asarray(palm_position, dtype=float)
+        self.target_orientation = orn
+        self.target_angles = q
+        c.changeConstraint(self.constraint, list(palm_position), jointChildFrameOrientation=orn.tolist(),
+                           maxForce=self.config.palm_max_force_n)
+        qd = [0.0] * self.n_joints if angle_rates is None else np.ravel(angle_rates).tolist()
+        c.setJointMotorControlArray(self.body, self.joints, pybullet.POSITION_CONTROL,
+                                    targetPositions=q.ravel().tolist(), targetVelocities=qd,
+                                    forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
+
+    def reset_to(self, palm_position, palm2world, angles) -> None:
+        """Teleport the hand to a pose (zero velocity) and make it the target."""
+        c = self.sim.client
+        orn = mat_to_quat(palm2world)
+        q = self.model.clamp(angles)
+        c.resetBasePositionAndOrientation(self.body, list(palm_position), orn.tolist())
+        c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
+        for j, a in zip(self.joints, q.ravel()):
+            c.resetJointState(self.body, j, float(a), 0.0)
+        self.drive(palm_position, palm2world, q)
+
+    # -- reading ---------------------------------------------------------------------------------
+    def palm_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), orientation quaternion xyzw (4,)) of the palm."""
+        p, q = self.sim.client.getBasePositionAndOrientation(self.body)
+        return np.array(p), np.array(q)
+
+    def fingertips(self) -> np.ndarray:
+        """Fingertip positions ``(5, 3)`` m in the world (end of each distal bone)."""
+        states = self.sim.client.getLinkStates(self.body, self.distal_links, computeForwardKinematics=1)
+        out = np.empty((5, 3))
+        for i, s in enumerate(states):
+            out[i] = np.asarray(s[4]) + quat_to_mat(s[5]) @ self._tip_offsets[i]
+        return out
+
+    def joint_angles(self) -> np.ndarray:
+        """Current joint angles ``(5, 4)`` rad."""
+        states = self.sim.client.getJointStates(self.body, self.joints)
+        return np.array([s[0] for s in states]).reshape(5, 4)
+
+    # -- health ----------------------------------------------------------------------------------
+    def check(self) -> str | None:
+        """After a step: the first fault found (one of :data:`FAULTS`) or ``None``."""
+        c = self.sim.client
+        p, _ = c.getBasePositionAndOrientation(self.body)
+        v, w = c.getBaseVelocity(self.body)
+        vals = np.array([*p, *v, *w])
+        if not np.all(np.isfinite(vals)):
+            return "non_finite"
+        if np.linalg.norm(v) >= SPEED_CAP * SPEED_CAP_FRACTION:
+            return "speed_cap"
+        if np.linalg.norm(np.asarray(p) - self.target_position) > self.config.far_from_target_m:
+            return "far_from_target"
+        states = c.getJointStates(self.body, self.joints)
+        qv = np.array([s[:2] for s in states])
+        if not np.all(np.isfinite(qv)):
+            return "non_finite"
+        return None
+
+    def recover(self, reason: str) -> None:
+        """Count a fault and reset the hand to its current tracked target."""
+        self.faults[reason] = self.faults.get(reason, 0) + 1
+        self.reset_to(self.target_position, quat_to_mat(self.target_orientation), self.target_angles)
