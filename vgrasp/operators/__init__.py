@@ -1,0 +1,1 @@
+"""Simulated operators: code that produces hand frames or handle input like a person would."""
