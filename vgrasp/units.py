@@ -60,11 +60,21 @@ def palm_basis(normal, direction) -> np.ndarray:
     Palm axes: ``y`` = palm normal (out of the palm), ``z`` = palm direction (toward the fingers),
     ``x = y × z``. ``direction`` is orthogonalised against ``normal``.
     """
-    y = normalize(normal)
-    z = np.asarray(direction, dtype=float)
-    z = normalize(z - (z @ y) * y)
-    x = np.cross(y, z)
-    return np.stack([x, y, z], axis=-1)
+    # plain float arithmetic: this runs for every tracked hand of every frame
+    ny, nyy, nyz = (float(v) for v in normal)
+    n = math.sqrt(ny * ny + nyy * nyy + nyz * nyz)
+    if n < 1e-12:
+        raise ValueError(f"palm normal must be non-zero, got {list(normal)}")
+    y0, y1, y2 = ny / n, nyy / n, nyz / n
+    d0, d1, d2 = (float(v) for v in direction)
+    k = d0 * y0 + d1 * y1 + d2 * y2
+    z0, z1, z2 = d0 - k * y0, d1 - k * y1, d2 - k * y2
+    n = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+    if n < 1e-12:
+        raise ValueError(f"palm direction must not be parallel to the normal, got {list(direction)}")
+    z0, z1, z2 = z0 / n, z1 / n, z2 / n
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
 
 def mat_to_quat(m) -> np.ndarray:

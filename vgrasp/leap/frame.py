@@ -7,6 +7,7 @@ per frame (see :data:`DROP_REASONS`).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Iterable
 
@@ -53,7 +54,7 @@ def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
         raise FrameError("bad_shape", f"{name} must be numbers of shape {shape}, got {value!r:.80}") from exc
     if a.shape != shape:
         raise FrameError("bad_shape", f"{name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise FrameError("non_finite", f"{name} has non-finite values")
     a.setflags(write=False)
     return a
@@ -61,7 +62,8 @@ def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
 
 def _unit(name: str, value) -> np.ndarray:
     a = _array(name, value, (3,))
-    n = float(np.linalg.norm(a))
+    x, y, z = a.tolist()
+    n = math.sqrt(x * x + y * y + z * z)
     if n < ZERO_VECTOR:
         raise FrameError("zero_normal", f"{name} must be a unit 3-vector, got {np.round(a, 6).tolist()}")
     if abs(n - 1.0) > UNIT_TOLERANCE:

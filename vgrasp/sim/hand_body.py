@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from math import hypot, isfinite
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,9 @@ from .world import Sim
 #: at 95 % of it is treated as having hit the cap.
 SPEED_CAP = 100.0
 SPEED_CAP_FRACTION = 0.95
+#: Upper bound of any hand point's distance from the palm centre or from a finger joint (m): a
+#: fingertip is at most ~0.2 m from the palm centre of an adult hand.
+FINGER_REACH_M = 0.2
 
 #: Reasons :meth:`HandBody.check` reports.
 FAULTS = ("non_finite", "speed_cap", "far_from_target")
@@ -179,20 +183,21 @@ class HandBody:
     # -- health ----------------------------------------------------------------------------------
     def check(self) -> str | None:
         """After a step: the first fault found (one of :data:`FAULTS`) or ``None``."""
+        # plain float checks: this runs after every frame's physics
         c = self.sim.client
         p, _ = c.getBasePositionAndOrientation(self.body)
         v, w = c.getBaseVelocity(self.body)
-        vals = np.array([*p, *v, *w])
-        if not np.all(np.isfinite(vals)):
-            return "non_finite"
-        if np.linalg.norm(v) >= SPEED_CAP * SPEED_CAP_FRACTION:
-            return "speed_cap"
-        if np.linalg.norm(np.asarray(p) - self.target_position) > self.config.far_from_target_m:
-            return "far_from_target"
         states = c.getJointStates(self.body, self.joints)
-        qv = np.array([s[:2] for s in states])
-        if not np.all(np.isfinite(qv)):
+        rates = [s[1] for s in states]
+        if not all(map(isfinite, (*p, *v, *w, *(s[0] for s in states), *rates))):
             return "non_finite"
+        # the fastest point of the hand: palm speed + spin and joint rates times a finger's reach
+        speed = hypot(*v) + (hypot(*w) + max(map(abs, rates))) * FINGER_REACH_M
+        if speed >= SPEED_CAP * SPEED_CAP_FRACTION:
+            return "speed_cap"
+        t = self.target_position
+        if hypot(p[0] - t[0], p[1] - t[1], p[2] - t[2]) > self.config.far_from_target_m:
+            return "far_from_target"
         return None
 
     def recover(self, reason: str) -> None:

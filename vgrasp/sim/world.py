@@ -5,6 +5,9 @@ client id and no module-level ``pybullet`` call outside this package.
 """
 from __future__ import annotations
 
+import os
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +59,28 @@ class SimConfig:
             raise ValueError(f"gravity must be finite, got {self.gravity}")
 
 
+@contextmanager
+def _c_stdout_to_stderr():
+    """Send C-level writes to stdout (fd 1) to stderr for a moment.
+
+    PyBullet's C code prints ``pybullet build time ...`` / ``argv[0]=`` on stdout when it connects,
+    which would break ``--json`` output (exactly one JSON object on stdout).
+    """
+    try:
+        fd_out = sys.__stdout__.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing to protect
+        yield
+        return
+    sys.__stdout__.flush()
+    saved = os.dup(fd_out)
+    try:
+        os.dup2(sys.__stderr__.fileno(), fd_out)
+        yield
+    finally:
+        os.dup2(saved, fd_out)
+        os.close(saved)
+
+
 class Sim:
     """A headless (DIRECT) or GUI PyBullet world.
 
@@ -65,7 +90,8 @@ class Sim:
     def __init__(self, config: SimConfig | None = None, *, gui: bool = False):
         self.config = config or SimConfig()
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        self.client = BulletClient(connection_mode=mode)
+        with _c_stdout_to_stderr():
+            self.client = BulletClient(connection_mode=mode)
         self._closed = False
         self.reset()
 

@@ -1,0 +1,158 @@
+"""``vgrasp bench``: what the Python layer costs on top of the physics, measured in one run.
+
+The frame pipeline: a tracking frame arrives as protocol-v6 JSON text (what the live service
+sends), is parsed and validated, filtered, retargeted, drives the physics hand, the physics
+advances the frame's substeps, the hand's health is checked and its contacts are read out (and,
+once the grasp engine is on, the engine runs). The baseline is ``stepSimulation`` alone on the same
+scene with the same substeps: a second world built identically is driven to the same targets
+outside the timed region and only its steps are timed. ``ratio = frame_us / raw_step_us``.
+
+The motion is the scripted reach–grasp–lift–open of :mod:`vgrasp.operators.scripted` over a table
+with a ball (the demo scene), so contacts and the grip are part of the cost.
+"""
+from __future__ import annotations
+
+import json
+import time
+from typing import Callable
+
+import numpy as np
+
+from .filters import FilterConfig, FrameFilter
+from .hand import default_hand
+from .leap.protocol import frame_to_v6, parse_v6_frame
+from .leap.stream import StreamValidator
+from .operators.scripted import ReachGrasp, reach_grasp_frames
+from .sim.world import Sim, SimConfig
+from .tracking import HandTracker
+
+#: The tracking rate the real-time factor refers to (a Leap Motion's usual rate).
+TRACKING_HZ = 110.0
+#: Each measurement is repeated and the fastest repeat is reported: the minimum is the least
+#: disturbed by whatever else the machine runs.
+REPEATS = 3
+
+
+def demo_scene(sim: Sim) -> dict:
+    """Table and ball of the demo; returns their body ids."""
+    import pybullet
+
+    sim.add_ground()
+    table = sim.add_box((0.3, 0.3, 0.375), (0.0, 0.1, 0.375), rgba=(0.55, 0.4, 0.3, 1.0))
+    c = sim.client
+    col = c.createCollisionShape(pybullet.GEOM_SPHERE, radius=BALL_RADIUS)
+    vis = c.createVisualShape(pybullet.GEOM_SPHERE, radius=BALL_RADIUS, rgbaColor=[0.2, 0.5, 0.9, 1.0])
+    ball = c.createMultiBody(BALL_MASS, col, vis, basePosition=list(BALL_POSITION))
+    c.changeDynamics(ball, -1, lateralFriction=BALL_FRICTION, rollingFriction=BALL_ROLLING_FRICTION)
+    return {"table": table, "ball": ball}
+
+
+#: The demo ball: 6 cm across, 100 g, rubber-like friction (μ 0.8), resting on the 75 cm table
+#: where the scripted hand's power grasp closes (vgrasp.operators.scripted.ReachGrasp defaults).
+BALL_RADIUS = 0.03
+BALL_MASS = 0.1
+BALL_FRICTION = 0.8
+BALL_ROLLING_FRICTION = 0.001
+BALL_POSITION = (0.0, 0.05, 0.78)
+
+
+def _frames_json(n_cycles: int = 1) -> list[str]:
+    model = default_hand("right")
+    sc = ReachGrasp(rate_hz=TRACKING_HZ)
+    texts = []
+    for k in range(n_cycles):
+        for fr in reach_grasp_frames(model, sc, t0=k * (sc.duration_s + 1.0 / TRACKING_HZ)):
+            texts.append(json.dumps(frame_to_v6(fr)))
+    return texts
+
+
+def bench_frame(per_frame: Callable | None = None) -> dict:
+    """Time the whole per-frame pipeline against ``stepSimulation`` alone.
+
+    Parameters
+    ----------
+    per_frame : callable(sim, tracker, frame, scene) -> None, optional
+        Extra per-frame work to include in the pipeline (e.g. the grasp engine).
+
+    Returns
+    -------
+    dict with ``frame_us``, ``raw_step_us``, ``ratio``, ``realtime_factor`` (at 110 Hz tracking),
+    ``steps_per_frame``, ``frames``.
+    """
+    texts = _frames_json()
+    model = default_hand("right")
+    cfg = SimConfig()
+
+    def pipeline() -> tuple[float, int, list]:
+        with Sim(cfg) as sim:
+            scene = demo_scene(sim)
+            tracker = HandTracker(sim, lambda h: model, sides=("right",))
+            stream = StreamValidator()
+            flt = FrameFilter(FilterConfig())
+            hand_ids = None
+            steps = []
+            t0 = time.perf_counter()
+            for text in texts:
+                frame = stream.accept(json.loads(text), parse_v6_frame)
+                if frame is None:
+                    steps.append(0)
+                    continue
+                frame = flt.apply(frame)
+                if frame is None:
+                    steps.append(0)
+                    continue
+                steps.append(tracker.step(frame))
+                if hand_ids is None:
+                    hand_ids = tracker.bodies["right"].body
+                sim.client.getContactPoints(bodyA=hand_ids)
+                if per_frame is not None:
+                    per_frame(sim, tracker, frame, scene)
+            return time.perf_counter() - t0, len(texts), steps
+
+    def raw(steps_per_frame: list) -> float:
+        with Sim(cfg) as sim:
+            demo_scene(sim)
+            tracker = HandTracker(sim, lambda h: model, sides=("right",))
+            stream = StreamValidator()
+            total = 0.0
+            step = sim.client.stepSimulation
+            for text, n in zip(texts, steps_per_frame):
+                frame = stream.accept(json.loads(text), parse_v6_frame)
+                if frame is None:
+                    continue
+                # drive to the same targets outside the timed region; the first frame also builds the body
+                for hand in frame.hands:
+                    body = tracker.body_for(hand)
+                    body.drive(hand.palm_position, hand.palm2world, body.model.retarget(hand))
+                t = time.perf_counter()
+                for _ in range(n):
+                    step()
+                total += time.perf_counter() - t
+            return total
+
+    best_pipe, best_raw, steps = np.inf, np.inf, None
+    for _ in range(REPEATS):
+        t_pipe, n, steps = pipeline()
+        best_pipe = min(best_pipe, t_pipe)
+        best_raw = min(best_raw, raw(steps))
+    frame_us = best_pipe / n * 1e6
+    raw_us = best_raw / n * 1e6
+    return {
+        "frame_us": round(frame_us, 2),
+        "raw_step_us": round(raw_us, 2),
+        "ratio": round(frame_us / raw_us, 4),
+        "realtime_factor": round((1e6 / TRACKING_HZ) / frame_us, 3),
+        "steps_per_frame": round(float(np.mean(steps)), 4),
+        "frames": n,
+        "solver_iterations": cfg.solver_iterations,
+        "physics_timestep_s": cfg.timestep_s,
+    }
+
+
+def run_all(progress: Callable[[str], None] | None = None) -> dict:
+    """Every benchmark; one flat dict of the JSON keys the issues name, plus details."""
+    out: dict = {}
+    if progress:
+        progress("frame pipeline")
+    out.update(bench_frame())
+    return out
