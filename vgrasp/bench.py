@@ -1,9 +1,10 @@
 """``vgrasp bench``: what the Python layer costs on top of the physics, measured in one run.
 
 The frame pipeline: a tracking frame arrives as protocol-v6 JSON text (what the live service
-sends), is parsed and validated, filtered, retargeted, drives the physics hand, the physics
-advances the frame's substeps, the hand's health is checked and its contacts are read out (and,
-once the grasp engine is on, the engine runs). The baseline is ``stepSimulation`` alone on the same
+sends), is decoded (orjson, as :mod:`vgrasp.leap.live` does), parsed and validated, filtered,
+retargeted, drives the physics hand, the physics
+advances the frame's substeps, the hand's health is checked, and the grasp engine runs (FSM,
+contact read-out, rules, attach/release). The baseline is ``stepSimulation`` alone on the same
 scene with the same substeps: a second world built identically is driven to the same targets
 outside the timed region and only its steps are timed. ``ratio = frame_us / raw_step_us``.
 
@@ -14,15 +15,19 @@ from __future__ import annotations
 
 import json
 import time
+
+import orjson
 from typing import Callable
 
 import numpy as np
 
+from .engine import GraspEngine
 from .filters import FilterConfig, FrameFilter
 from .hand import default_hand
 from .leap.protocol import frame_to_v6, parse_v6_frame
 from .leap.stream import StreamValidator
 from .operators.scripted import ReachGrasp, reach_grasp_frames
+from .rules import ObjectProps
 from .sim.world import Sim, SimConfig
 from .tracking import HandTracker
 
@@ -66,13 +71,8 @@ def _frames_json(n_cycles: int = 1) -> list[str]:
     return texts
 
 
-def bench_frame(per_frame: Callable | None = None) -> dict:
-    """Time the whole per-frame pipeline against ``stepSimulation`` alone.
-
-    Parameters
-    ----------
-    per_frame : callable(sim, tracker, frame, scene) -> None, optional
-        Extra per-frame work to include in the pipeline (e.g. the grasp engine).
+def bench_frame() -> dict:
+    """Time the whole per-frame pipeline (grasp engine included) against ``stepSimulation`` alone.
 
     Returns
     -------
@@ -87,13 +87,14 @@ def bench_frame(per_frame: Callable | None = None) -> dict:
         with Sim(cfg) as sim:
             scene = demo_scene(sim)
             tracker = HandTracker(sim, lambda h: model, sides=("right",))
+            engine = GraspEngine(tracker)
+            engine.register_object(scene["ball"], ObjectProps(mass=BALL_MASS, friction=BALL_FRICTION))
             stream = StreamValidator()
             flt = FrameFilter(FilterConfig())
-            hand_ids = None
             steps = []
             t0 = time.perf_counter()
             for text in texts:
-                frame = stream.accept(json.loads(text), parse_v6_frame)
+                frame = stream.accept(orjson.loads(text), parse_v6_frame)
                 if frame is None:
                     steps.append(0)
                     continue
@@ -102,11 +103,7 @@ def bench_frame(per_frame: Callable | None = None) -> dict:
                     steps.append(0)
                     continue
                 steps.append(tracker.step(frame))
-                if hand_ids is None:
-                    hand_ids = tracker.bodies["right"].body
-                sim.client.getContactPoints(bodyA=hand_ids)
-                if per_frame is not None:
-                    per_frame(sim, tracker, frame, scene)
+                engine.step(frame)  # FSM, contact read-out, rules, attach/release
             return time.perf_counter() - t0, len(texts), steps
 
     def raw(steps_per_frame: list) -> float:
@@ -117,7 +114,7 @@ def bench_frame(per_frame: Callable | None = None) -> dict:
             total = 0.0
             step = sim.client.stepSimulation
             for text, n in zip(texts, steps_per_frame):
-                frame = stream.accept(json.loads(text), parse_v6_frame)
+                frame = stream.accept(orjson.loads(text), parse_v6_frame)
                 if frame is None:
                     continue
                 # drive to the same targets outside the timed region; the first frame also builds the body

@@ -19,7 +19,10 @@ from typing import Callable
 
 import numpy as np
 
+from .config import GraspConfig
+from .engine import GraspEngine
 from .filters import FilterConfig, FrameFilter
+from .gestures.grab import DEVICE_ENTER, DEVICE_LEAVE
 from .hand import calibrate, default_hand, group_hands
 from .hand.model import HandModel
 from .leap.frame import Frame
@@ -66,8 +69,29 @@ def calibrate_all(frames) -> dict[tuple[str, int], HandModel]:
     return models
 
 
+class _DeviceLatch:
+    """The device's own gesture flag: on at strength ≥ 0.8, off again below 0.5 (issue 3)."""
+
+    def __init__(self):
+        self.on: dict = {}
+
+    def update(self, key, strength: float | None) -> bool | None:
+        if strength is None:
+            return None
+        on = self.on.get(key, False)
+        on = strength >= DEVICE_ENTER if not on else strength >= DEVICE_LEAVE
+        self.on[key] = on
+        return on
+
+
+def _agreement(pairs: list) -> float | None:
+    pairs = [(a, b) for a, b in pairs if b is not None]
+    return round(sum(a == b for a, b in pairs) / len(pairs), 4) if pairs else None
+
+
 def replay(path, *, hand: str | None = None, sim_config: SimConfig | None = None,
-           filter_config: FilterConfig | None = None, recording: Recording | None = None,
+           filter_config: FilterConfig | None = None, grasp_config: GraspConfig | None = None,
+           recording: Recording | None = None,
            on_frame: Callable[[int, int], None] | None = None) -> ReplayResult:
     """Replay a recording headless and measure the kinematic and tracking errors.
 
@@ -95,11 +119,19 @@ def replay(path, *, hand: str | None = None, sim_config: SimConfig | None = None
     per_side: dict[str, int] = {}
     with Sim(sim_config or SimConfig()) as sim:
         tracker = HandTracker(sim, lambda h: models[(h.side, h.hand_id)])
+        engine = GraspEngine(tracker, grasp_config)
+        grab_latch, pinch_latch = _DeviceLatch(), _DeviceLatch()
+        grab_pairs, pinch_pairs = [], []
         t0 = time.perf_counter()
         n = len(frames)
         for i, fr in enumerate(frames):
             tracker.step(fr)
+            engine.step(fr)
             for h in fr.hands:
+                gs = engine.last_step[h.side]
+                key = (h.side, h.hand_id)
+                grab_pairs.append((gs.grab_on, grab_latch.update(key, h.grab_strength)))
+                pinch_pairs.append((gs.pinch_on, pinch_latch.update(key, h.pinch_strength)))
                 body = tracker.bodies[h.side]
                 q = body.target_angles
                 kin.append(np.linalg.norm(body.model.fk_world(q, h.palm_position, h.palm2world) - h.joints, axis=-1))
@@ -116,7 +148,8 @@ def replay(path, *, hand: str | None = None, sim_config: SimConfig | None = None
         "layout": rec.layout,
         "fps": round(float(rec.fps), 4),
         "duration_s": round(float(duration), 6),
-        "frames": {"read": int(rec.read), "valid": len(frames), "dropped": {k: int(v) for k, v in sorted(dropped.items()) if v}},
+        "frames": {"read": int(rec.read), "valid": len(frames), "dropped": {k: int(v) for k, v in sorted(dropped.items()) if v},
+                   "dropped_hands": dict(rec.dropped_hands)},
         "hands": [{"side": s, "frames": c} for s, c in per_side.items()],
         "calibration": {
             "thumb_metacarpal_mm": round(first.thumb_metacarpal * 1000, 4) if first else None,
@@ -125,6 +158,8 @@ def replay(path, *, hand: str | None = None, sim_config: SimConfig | None = None
         },
         "kinematic_error_mm": error_summary(np.concatenate(kin) if kin else []),
         "tracking_error_mm": error_summary(np.concatenate(trk) if trk else []),
+        "gesture": {"grab_agreement": _agreement(grab_pairs), "pinch_agreement": _agreement(pinch_pairs),
+                    "events": [e.to_dict() for e in engine.events]},
         "physics": {"steps": stats.steps, "gaps": stats.gaps, "rebuilds": stats.rebuilds,
                     "faults": dict(sorted(stats.faults.items()))},
         "realtime_factor": round(duration / wall, 3) if wall > 0 else None,

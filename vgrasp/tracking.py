@@ -101,7 +101,7 @@ class HandTracker:
             if gap:
                 body.reset_to(hand.palm_position, hand.palm2world, q)
             else:
-                body.drive(hand.palm_position, hand.palm2world, q)
+                body.drive(hand.palm_position, hand.palm2world, q, palm_quat=hand.palm_quat)
         if n:
             self.sim.step(n)
             for body in self.bodies.values():

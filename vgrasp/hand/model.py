@@ -26,7 +26,7 @@ Palm frame: origin at the palm centre, ``y`` = palm normal, ``z`` = palm directi
 from __future__ import annotations
 
 import json
-import math
+from math import atan2, cos, pi, sin, sqrt
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,9 +69,9 @@ DEFAULT_LIMITS: dict[str, np.ndarray] = {
 }
 
 
-def wrap(a):
-    """Wrap angles to (−π, π]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2 * np.pi)
+def _wrap(a: float) -> float:
+    """Wrap an angle to (−π, π]."""
+    return pi - (pi - a) % (2 * pi)
 
 
 @dataclass(frozen=True, eq=False)
@@ -230,48 +230,66 @@ class HandModel:
         -------
         (5, 4) rad — not clamped to the limits.
         """
-        # Written with few, whole-array numpy operations: this runs once per tracking frame.
-        j = np.asarray(joints_palm, dtype=float)
-        u = np.matmul(j[:, 1:] - j[:, :-1], self._stack["root_rot"])  # (5,3,3) bones in root frames
-        ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]  # (5,3) each
-        # cross products of consecutive bones (1×2, 2×3): (5,2) per component
-        cx = uy[:, :2] * uz[:, 1:] - uz[:, :2] * uy[:, 1:]
-        cy = uz[:, :2] * ux[:, 1:] - ux[:, :2] * uz[:, 1:]
-        cz = ux[:, :2] * uy[:, 1:] - uy[:, :2] * ux[:, 1:]
-        n2 = ux * ux + uy * uy + uz * uz  # squared bone lengths (5,3)
-        s2 = (cx * cx + cy * cy + cz * cz) / (n2[:, :2] * n2[:, 1:])  # sin² of the two bends
-        k = (s2[:, 1] > s2[:, 0]).astype(np.intp)
-        r = np.arange(5)
-        hx, hz = cx[r, k], cz[r, k]
-        hs = np.sqrt(s2[r, k])
-        # the flexion axis x' = (cos a, 0, -sin a) has a positive x component for |a| < 90°
-        sign = np.where(hx < 0, -1.0, 1.0)
-        a_hinge = np.arctan2(-hz * sign, hx * sign)
-        a_direct = np.arctan2(ux[:, 0], uz[:, 0])
-        cos_f1 = np.sqrt((ux[:, 0] ** 2 + uz[:, 0] ** 2) / n2[:, 0])
-        if bases_palm is not None:
-            bx = np.matmul(np.asarray(bases_palm, dtype=float)[:, 1, 0][:, None, :], self._stack["root_rot"])[:, 0]
-            bsign = np.where(bx[:, 0] < 0, -1.0, 1.0)
-            straight = hs < HINGE_MIN_SIN
-            a_direct = np.where(straight, np.arctan2(-bx[:, 2] * bsign, bx[:, 0] * bsign), a_direct)
-            cos_f1 = np.where(straight, 1.0, cos_f1)
-        use_direct = ((hs < HINGE_MIN_SIN) & (cos_f1 >= DIRECT_MIN_COS)) | (hs < HINGE_EPS)
-        a = np.where(use_direct, a_direct, a_hinge)
-        # cumulative flexion of each bone about x' in the abducted frame: y' = e_y, z' = (sin a, 0, cos a)
-        phi = np.arctan2(-uy, ux * np.sin(a)[:, None] + uz * np.cos(a)[:, None])  # (5,3)
-        out = np.empty((5, 4))
-        out[:, 0] = a
-        out[:, 1] = phi[:, 0]
-        d = phi[:, 1:] - phi[:, :-1]
-        out[:, 2:] = d - 2 * np.pi * np.round(d / (2 * np.pi))  # wrap to [−π, π]
-        return out
+        return self._retarget(np.asarray(joints_palm, dtype=float), np.eye(3), bases_palm)
 
     def retarget(self, hand) -> np.ndarray:
         """Angles ``(5, 4)`` rad for a :class:`vgrasp.leap.HandFrame` (world joints)."""
-        p2w = hand.palm2world
-        jp = (hand.joints - hand.palm_position) @ p2w
-        bp = None if hand.bases is None else hand.bases @ p2w
-        return self.retarget_palm(jp, bp)
+        bp = None if hand.bases is None else hand.bases @ hand.palm2world
+        return self._retarget(hand.joints, hand.palm2world, bp)
+
+    def _retarget(self, joints, palm2world, bases_palm) -> np.ndarray:
+        """Retarget joints given in a frame whose axes are ``palm2world`` (identity: the palm frame).
+
+        Plain float arithmetic on small lists: this runs for every hand of every tracking frame,
+        where numpy's per-call overhead on 3-vectors would cost several times more.
+        """
+        # per finger: world (or palm) bone vector -> root frame: u = R_fᵀ · palm2worldᵀ · d
+        rt = self._stack["root_rot"].transpose(0, 2, 1)
+        m = np.matmul(rt, np.asarray(palm2world).T).tolist()
+        jl = np.asarray(joints, dtype=float).tolist()
+        bx_all = None
+        if bases_palm is not None:
+            bx_all = np.matmul(rt, np.asarray(bases_palm, dtype=float)[:, 1, 0, :, None])[..., 0].tolist()
+        out = []
+        for f in range(5):
+            (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = m[f]
+            pts = jl[f]
+            u = []
+            for k in range(3):
+                p, q = pts[k], pts[k + 1]
+                d0, d1, d2 = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+                u.append((a0 * d0 + a1 * d1 + a2 * d2, b0 * d0 + b1 * d1 + b2 * d2, c0 * d0 + c1 * d1 + c2 * d2))
+            (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = u
+            n1 = x1 * x1 + y1 * y1 + z1 * z1
+            n2 = x2 * x2 + y2 * y2 + z2 * z2
+            n3 = x3 * x3 + y3 * y3 + z3 * z3
+            # cross products of consecutive bones; the larger bend carries the flexion axis
+            hx12, hy12, hz12 = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+            hx23, hy23, hz23 = y2 * z3 - z2 * y3, z2 * x3 - x2 * z3, x2 * y3 - y2 * x3
+            s12 = (hx12 * hx12 + hy12 * hy12 + hz12 * hz12) / (n1 * n2)
+            s23 = (hx23 * hx23 + hy23 * hy23 + hz23 * hz23) / (n2 * n3)
+            if s23 > s12:
+                hx, hz, hs = hx23, hz23, sqrt(s23)
+            else:
+                hx, hz, hs = hx12, hz12, sqrt(s12)
+            # the flexion axis x' = (cos a, 0, −sin a) has a positive x component for |a| < 90°
+            a_hinge = atan2(hz, -hx) if hx < 0 else atan2(-hz, hx)
+            if bx_all is not None and hs < HINGE_MIN_SIN:
+                bx0, _, bx2 = bx_all[f]
+                a_direct = atan2(bx2, -bx0) if bx0 < 0 else atan2(-bx2, bx0)
+                cos_f1 = 1.0
+            else:
+                a_direct = atan2(x1, z1)
+                cos_f1 = sqrt((x1 * x1 + z1 * z1) / n1)
+            use_direct = (hs < HINGE_MIN_SIN and cos_f1 >= DIRECT_MIN_COS) or hs < HINGE_EPS
+            a = a_direct if use_direct else a_hinge
+            sa, ca = sin(a), cos(a)
+            # cumulative flexion of each bone about x' in the abducted frame: y' = e_y, z' = (sin a, 0, cos a)
+            p1 = atan2(-y1, x1 * sa + z1 * ca)
+            p2 = atan2(-y2, x2 * sa + z2 * ca)
+            p3 = atan2(-y3, x3 * sa + z3 * ca)
+            out.append((a, p1, _wrap(p2 - p1), _wrap(p3 - p2)))
+        return np.array(out)
 
     # -- storage ---------------------------------------------------------------------------------
     def to_dict(self) -> dict:

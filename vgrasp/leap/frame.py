@@ -13,7 +13,8 @@ from typing import Iterable
 
 import numpy as np
 
-from ..units import FINGERS, MM, US, leap_point_to_world, leap_vector_to_world, palm_basis
+from ..units import (FINGERS, LEAP2WORLD_ROT, MM, US, leap_point_to_world, leap_vector_to_world, mat_to_quat,
+                     palm_basis)
 
 #: Why a frame (or a hand in it) was dropped. Readers and filters count drops under these keys.
 DROP_REASONS: tuple[str, ...] = (
@@ -47,13 +48,19 @@ class FrameError(ValueError):
         self.reason = reason
 
 
-def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+def _raw(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (finiteness not checked yet)."""
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise FrameError("bad_shape", f"{name} must be numbers of shape {shape}, got {value!r:.80}") from exc
     if a.shape != shape:
         raise FrameError("bad_shape", f"{name} must have shape {shape}, got {a.shape}")
+    return a
+
+
+def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    a = _raw(name, value, shape)  # always a copy: the frame's arrays are its own, read-only
     if not np.isfinite(a).all():
         raise FrameError("non_finite", f"{name} has non-finite values")
     a.setflags(write=False)
@@ -78,7 +85,7 @@ def _strength(name: str, value) -> float | None:
         return None
     try:
         v = float(value)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise FrameError("bad_shape", f"{name} must be a number, got {value!r:.40}") from exc
     if not np.isfinite(v):
         raise FrameError("non_finite", f"{name} is not finite")
@@ -127,13 +134,14 @@ class HandFrame:
     extended: tuple[bool, ...] | None = None
     confidence: float = 1.0
     palm2world: np.ndarray = field(init=False, repr=False)
+    palm_quat: np.ndarray = field(init=False, repr=False)  #: palm2world as a quaternion (x, y, z, w)
 
     def __post_init__(self):
         if self.side not in SIDES:
             raise FrameError("bad_side", f"hand side must be 'right' or 'left', got {self.side!r:.40}")
         try:
             hid = int(self.hand_id)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise FrameError("bad_shape", f"hand id must be an integer, got {self.hand_id!r:.40}") from exc
         set_ = object.__setattr__
         set_(self, "hand_id", hid)
@@ -160,6 +168,9 @@ class HandFrame:
         p2w = palm_basis(self.palm_normal, self.palm_direction)
         p2w.setflags(write=False)
         set_(self, "palm2world", p2w)
+        q = mat_to_quat(p2w)
+        q.setflags(write=False)
+        set_(self, "palm_quat", q)
 
     @classmethod
     def from_leap(
@@ -184,26 +195,37 @@ class HandFrame:
         ``joints_mm`` is ``(5, 4, 3)`` (mcp, pip, dip, tip per finger, thumb first); ``bases`` is
         ``(5, 4, 3, 3)`` with rows = basis axes in Leap coordinates.
         """
-        conv = []
-        for name, value, shape in (
-            ("palm_position", palm_position_mm, (3,)),
-            ("palm_normal", palm_normal, (3,)),
-            ("palm_direction", palm_direction, (3,)),
-            ("palm_velocity", palm_velocity_mm_s, (3,)),
-            ("joints", joints_mm, (5, 4, 3)),
-        ):
-            conv.append(_array(name, value, shape))
-        pos, nrm, drc, vel, jts = conv
-        carp = None if carp_mm is None else leap_point_to_world(_array("carp", carp_mm, (5, 3)))
-        b = None if bases is None else leap_vector_to_world(_array("bases", bases, (5, 4, 3, 3)))
+        # one stacked (24, 3) array: a single conversion and rotation for the whole hand (this runs
+        # for every tracked hand); values are validated once, by __post_init__
+        try:
+            rows = np.array([palm_position_mm, palm_normal, palm_direction, palm_velocity_mm_s,
+                             *joints_mm[0], *joints_mm[1], *joints_mm[2], *joints_mm[3], *joints_mm[4]],
+                            dtype=float)
+        except (TypeError, ValueError, OverflowError, IndexError, KeyError):
+            rows = None
+        if rows is None or rows.shape != (24, 3) or len(joints_mm) != 5:
+            for name, value, shape in (  # slow path: name the field that is wrong
+                ("palm_position", palm_position_mm, (3,)),
+                ("palm_normal", palm_normal, (3,)),
+                ("palm_direction", palm_direction, (3,)),
+                ("palm_velocity", palm_velocity_mm_s, (3,)),
+                ("joints", joints_mm, (5, 4, 3)),
+            ):
+                _raw(name, value, shape)
+            raise FrameError("bad_shape", "hand fields have the wrong shape")  # pragma: no cover
+        w = rows @ LEAP2WORLD_ROT.T
+        w[[0, 3]] *= MM
+        w[4:] *= MM
+        carp = None if carp_mm is None else leap_point_to_world(_raw("carp", carp_mm, (5, 3)))
+        b = None if bases is None else leap_vector_to_world(_raw("bases", bases, (5, 4, 3, 3)))
         return cls(
             side=side,
             hand_id=hand_id,
-            palm_position=leap_point_to_world(pos),
-            palm_normal=leap_vector_to_world(nrm),
-            palm_direction=leap_vector_to_world(drc),
-            palm_velocity=leap_vector_to_world(vel) * MM,
-            joints=leap_point_to_world(jts),
+            palm_position=w[0],
+            palm_normal=w[1],
+            palm_direction=w[2],
+            palm_velocity=w[3],
+            joints=w[4:].reshape(5, 4, 3),
             carp=carp,
             bases=b,
             grab_strength=grab_strength,

@@ -135,10 +135,13 @@ class HandBody:
         self.reset_to(palm_position, palm2world, self.target_angles)
 
     # -- driving ---------------------------------------------------------------------------------
-    def drive(self, palm_position, palm2world, angles, angle_rates=None) -> None:
-        """Set the targets: palm pose (constraint) and joint angles (motors), clamped to the limits."""
+    def drive(self, palm_position, palm2world, angles, angle_rates=None, palm_quat=None) -> None:
+        """Set the targets: palm pose (constraint) and joint angles (motors), clamped to the limits.
+
+        ``palm_quat`` (x, y, z, w), when given, is ``palm2world`` as a quaternion (saves converting).
+        """
         c = self.sim.client
-        orn = mat_to_quat(palm2world)
+        orn = mat_to_quat(palm2world) if palm_quat is None else palm_quat
         q = self.model.clamp(angles)
         self.target_position = np.asarray(palm_position, dtype=float)
         self.target_orientation = orn

@@ -1,0 +1,67 @@
+"""GraspConfig: defaults, TOML, validation, per-material overrides."""
+import pytest
+
+from vgrasp.config import GraspConfig, MaterialOverride, load_config
+
+
+def test_defaults_follow_the_spec():
+    c = GraspConfig()
+    assert (c.angle_deg, c.pairing, c.finger_force, c.collinear_area) == (90.0, "all-pairs", 5.0, 1e-5)
+    assert c.beta >= c.alpha and c.pinch_beta >= c.pinch_alpha
+    assert c.to_dict()["materials"] == {}
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"angle_deg": 180.0}, "180"),
+        ({"angle_deg": float("nan")}, "finite"),
+        ({"pairing": "some"}, "'some'"),
+        ({"friction": -0.1}, "-0.1"),
+        ({"finger_force": 0.0}, "finger_force"),
+        ({"alpha": 2.0, "beta": 1.0}, "beta must be >= alpha"),
+        ({"pinch_alpha": 2.0, "pinch_beta": 1.0}, "pinch_beta"),
+        ({"history_n": 0}, "history_n"),
+        ({"wrench": "yes"}, "wrench"),
+        ({"wrench_cone_edges": 2}, "wrench_cone_edges"),
+        ({"materials": {"rubber": {"angle_deg": 200}}}, "rubber"),
+        ({"materials": {"rubber": {"mu": 1}}}, "unknown keys"),
+    ],
+)
+def test_validation_quotes_the_value(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        GraspConfig(**kwargs)
+
+
+def test_load_toml_with_materials(tmp_path):
+    p = tmp_path / "g.toml"
+    p.write_text('angle_deg = 100.0\npairing = "opposition"\nfriction = 0.4\n\n[materials.rubber]\nfriction = 0.9\n')
+    c = load_config(p)
+    assert c.angle_deg == 100.0 and c.pairing == "opposition"
+    assert c.materials["rubber"] == MaterialOverride(None, 0.9)
+    assert c.material_values("rubber") == (100.0, 0.9)
+    assert c.material_values("wood") == (100.0, 0.4)
+    m = c.for_material("rubber")
+    assert (m.angle_deg, m.friction) == (100.0, 0.9)
+    assert c.for_material(None) is c
+
+
+def test_load_errors_name_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("angle_deg = [\n")
+    with pytest.raises(ValueError, match="bad.toml: not valid TOML"):
+        load_config(p)
+    p.write_text("angel_deg = 90\n")
+    with pytest.raises(ValueError, match="angel_deg"):
+        load_config(p)
+    with pytest.raises(ValueError, match="cannot read"):
+        load_config(tmp_path / "missing.toml")
+
+
+def test_override_wins_over_material_values():
+    c = GraspConfig(materials={"rubber": {"angle_deg": 80.0, "friction": 0.9}})
+    o = c.override(angle_deg=120.0, pairing=None)
+    assert o.material_values("rubber") == (120.0, 0.9)
+    assert c.override() is c
+    w = c.with_materials({"wood": MaterialOverride(friction=0.3)})
+    assert w.material_values("wood") == (90.0, 0.3) and "rubber" in w.materials

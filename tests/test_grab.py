@@ -1,0 +1,207 @@
+"""Grab / pinch values (eqs 1–2), the FSM with hysteresis, snapback (eqs 7–10), agreement."""
+import math
+
+import numpy as np
+import pytest
+
+from vgrasp.config import GraspConfig
+from vgrasp.gestures.grab import (
+    GraspFSM,
+    HandState,
+    SnapbackHistory,
+    State,
+    apply_snapback,
+    device_latch,
+    gesture_agreement,
+    grab_value,
+    pinch_value,
+    thumb_metacarpal_length,
+    value_latch,
+    value_latch_grid,
+    walk_back,
+)
+from vgrasp.leap.frame import Frame, HandFrame
+from vgrasp.units import mat_to_quat, quat_mul, quat_to_mat, rot_x, rot_z
+
+from conftest import recording
+
+M = 0.04  # thumb metacarpal length used in the hand-made sequences
+CFG = GraspConfig()
+GT, RT = CFG.alpha * M, CFG.beta * M
+
+
+def make_hand(tip_radius=0.09, thumb_len=M):
+    """A palm-down hand at the origin: fingertips on a circle of ``tip_radius`` around the palm centre."""
+    joints = np.zeros((5, 4, 3))
+    for i in range(5):
+        ang = math.radians(-60 + 30 * i)
+        tip = tip_radius * np.array([math.sin(ang), math.cos(ang), 0.0])
+        for j in range(4):
+            joints[i, j] = tip * (j + 1) / 4
+    joints[0, 0] = [-0.03, 0.0, 0.0]
+    joints[0, 1] = joints[0, 0] + [0.0, thumb_len, 0.0]
+    return HandFrame("right", 1, np.zeros(3), [0, 0, -1.0], [0, 1.0, 0], np.zeros(3), joints,
+                     grab_strength=0.0, pinch_strength=0.0)
+
+
+def test_values_by_hand():
+    h = make_hand(0.09)
+    assert grab_value(h) == pytest.approx(0.09)
+    tips = h.joints[:, 3]
+    assert pinch_value(h) == pytest.approx(np.mean([np.linalg.norm(tips[i] - tips[0]) for i in range(1, 5)]))
+    # tip i at angle -60+30i on the circle: chord to the thumb = 2 r sin(15° i)
+    assert pinch_value(h) == pytest.approx(np.mean([2 * 0.09 * math.sin(math.radians(15 * i)) for i in range(1, 5)]))
+    assert thumb_metacarpal_length(make_hand(thumb_len=0.042)) == pytest.approx(0.042)
+
+
+def test_fsm_hysteresis_enter_below_gt_leave_at_rt():
+    fsm = GraspFSM(M, CFG)
+    mid = (GT + RT) / 2
+    seq = [0.09, GT + 1e-6, GT, GT - 1e-6, mid, RT - 1e-6, mid, RT, 0.09]
+    states = []
+    for i, v in enumerate(seq):
+        s = fsm.update_values(i * 0.01, v, 0.2, (0, 0, 0), (0, 0, 0, 1))
+        states.append(s.state)
+        if i == 3:
+            assert s.entered == "grab" and s.gesture == "grab"
+    assert states[:3] == [State.RELEASED] * 3  # GT itself is not "below"
+    assert states[3:7] == [State.GESTURE] * 4  # stays between G_T and R_T
+    assert states[7] == State.RELEASED and states[8] == State.RELEASED
+    assert State.GESTURE.code == "S1" and State.RELEASED.code == "S2" and State.MOVING.code == "S3"
+
+
+def test_fsm_two_gestures_active_one_and_handover():
+    cfg = GraspConfig()
+    fsm = GraspFSM(M, cfg)
+    pgt, prt = cfg.pinch_alpha * M, cfg.pinch_beta * M
+    s = fsm.update_values(0.00, 0.09, pgt - 1e-3, (0, 0, 0), (0, 0, 0, 1))
+    assert s.gesture == "pinch" and s.pinch_on and not s.grab_on
+    s = fsm.update_values(0.01, GT - 1e-3, pgt - 1e-3, (0, 0, 0), (0, 0, 0, 1))
+    assert s.gesture == "pinch" and s.grab_on  # pinch latched first, stays active
+    s = fsm.update_values(0.02, GT - 1e-3, prt + 1e-3, (0, 0, 0), (0, 0, 0, 1))
+    assert s.gesture == "grab" and not s.left  # pinch released, grab takes over
+    s = fsm.update_values(0.03, RT + 1e-3, prt + 1e-3, (0, 0, 0), (0, 0, 0, 1))
+    assert s.left and s.released_gesture == "grab" and s.state is State.RELEASED
+
+
+def test_fsm_attach_requires_gesture_and_slope_is_per_second():
+    fsm = GraspFSM(M, CFG)
+    with pytest.raises(RuntimeError):
+        fsm.attach()
+    fsm.update_values(0.0, 0.09, 0.2, (0, 0, 0), (0, 0, 0, 1))
+    s = fsm.update_values(0.5, 0.08, 0.2, (0, 0, 0), (0, 0, 0, 1))
+    assert s.grab_slope == pytest.approx(0.02)  # 1 cm in 0.5 s
+    with pytest.raises(ValueError, match="increase"):
+        fsm.update_values(0.5, 0.08, 0.2, (0, 0, 0), (0, 0, 0, 1))
+
+
+def _palm_pose(t):
+    """A palm that drifts and turns: position (3,), quaternion (4,)."""
+    pos = np.array([0.1 * t, -0.05 * t, 0.2 + 0.03 * t])
+    rot = rot_z(0.8 * t) @ rot_x(0.3 * t)
+    return pos, mat_to_quat(rot)
+
+
+def test_snapback_returns_the_object_to_its_pose_at_release_onset():
+    fsm = GraspFSM(M, CFG)
+    dt = 0.01
+    rel_p = np.array([0.0, 0.08, -0.02])  # object in the palm frame
+    rel_q = mat_to_quat(rot_x(0.4))
+    # open, close, hold (attached), then open steadily (slope above S_T) until release fires
+    values = [0.09] * 3 + list(np.linspace(0.09, 0.05, 6)) + [0.05] * 10 + list(np.linspace(0.05, RT + 0.002, 15))
+    obj_poses = []
+    onset = None
+    result = None
+    for i, v in enumerate(values):
+        t = i * dt
+        p, q = _palm_pose(t)
+        s = fsm.update_values(t, v, 0.2, p, q)
+        if s.entered:
+            fsm.attach()
+        # the object rides rigidly on the palm while attached
+        obj_p = p + quat_to_mat(q) @ rel_p
+        obj_q = quat_mul(q, rel_q)
+        obj_poses.append((obj_p, obj_q))
+        if v < GT:
+            onset = i  # the last frame still below G_T
+        if s.left:
+            result, cur, last = s.snapback, fsm.history[-1], (obj_p, obj_q)
+            break
+    assert result is not None and result.stop == "grab_value" and s.was_attached
+    assert result.state.timestamp == pytest.approx(onset * dt)
+    pos, rot = apply_snapback(last[0], last[1], result, cur)
+    want_p, want_q = obj_poses[onset]
+    np.testing.assert_allclose(pos, want_p, atol=1e-9)
+    assert min(np.abs(rot - want_q).max(), np.abs(rot + want_q).max()) < 1e-9
+    # the seed's literal eqs 9–10 only translate by dP: off when the palm turned
+    lit, _ = apply_snapback(last[0], last[1], result, cur, mode="literal")
+    assert np.linalg.norm(lit - want_p) > 1e-3
+    np.testing.assert_allclose(result.dP, np.asarray(result.state.position) - np.asarray(cur.position))
+
+
+def test_walk_back_stops_on_slope_and_at_the_start():
+    def hs(t, v, s):
+        return HandState(t, v, 0.2, s, 0.0, (t, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+
+    hist = SnapbackHistory(10)
+    for i, (v, s) in enumerate([(0.08, 0.5), (0.08, 0.001), (0.08, 0.5), (0.08, 0.5)]):
+        hist.push(hs(i, v, s))
+    cur = hs(4, 0.1, 0.5)
+    r = walk_back(hist, cur, "grab", grab_t=0.06, slope_t=0.02)
+    assert r.index == 1 and r.stop == "slope" and r.steps_back == 3
+    np.testing.assert_allclose(r.dP, [-3.0, 0, 0])
+    r = walk_back(hist, cur, "grab", grab_t=0.06, slope_t=0.0)
+    assert r.index == 0 and r.stop == "start"
+    assert walk_back(SnapbackHistory(3), cur, "grab", 0.06, 0.02) is None
+    # the history keeps only the last N
+    small = SnapbackHistory(2)
+    for i in range(5):
+        small.push(hs(i, 0.1, 1.0))
+    assert [h.timestamp for h in small.states] == [3, 4]
+
+
+def test_latches():
+    assert device_latch([0.0, 0.8, 0.6, 0.5, 0.49, 0.7, 0.81]).tolist() == [False, True, True, True, False, False, True]
+    v = [0.1, 0.05, 0.07, 0.09, 0.05]
+    assert value_latch(v, 0.06, 0.09).tolist() == [False, True, True, False, True]
+    grid = value_latch_grid(v, [0.06, 0.04], [0.09, 0.2])
+    assert grid[0].tolist() == value_latch(v, 0.06, 0.09).tolist()
+    assert grid[1].tolist() == value_latch(v, 0.04, 0.2).tolist()
+
+
+def test_gesture_agreement_on_made_frames():
+    open_h = make_hand(0.10)  # g_c = 0.10 m >= R_T = β·m = 0.0944 m
+    fist = make_hand(0.03)
+    frames = []
+    for i in range(10):
+        h = fist if 3 <= i < 7 else open_h
+        g = 1.0 if 3 <= i < 7 else 0.0
+        h = HandFrame(h.side, h.hand_id, h.palm_position, h.palm_normal, h.palm_direction, h.palm_velocity,
+                      h.joints, grab_strength=g, pinch_strength=0.0)
+        frames.append(Frame(i * 0.01, i, (h,)))
+    out = gesture_agreement(frames, M)
+    assert out["grab_agreement"] == 1.0 and out["frames"] == 10 and out["grab_frames_device"] == 4
+    # the fist also brings the tips together (pinch value 2·0.03·sin…) -> the FSM's pinch latch is on
+    # for those 4 frames while the device says no pinch
+    assert out["pinch_agreement"] == pytest.approx(0.6)
+
+
+# measured on the shared recordings with the default α, β (docs/rules.md, "Choosing α and β")
+EXPECTED = {
+    "grab.json.lz": (0.96, 0.89),
+    "pinch.json.lz": (1.0, 0.90),
+    "pinch-57fps.json.lz": (1.0, 0.99),
+    "HandSplay-110fps.json.lz": (1.0, 1.0),
+    "waiting-short.json.lz": (1.0, 1.0),
+    "flapping.json.lz": (0.82, 1.0),  # the device flags a grab on an open, flapping hand (docs)
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_agreement_on_the_shared_recordings(name):
+    from vgrasp.leap.playback import read_recording
+
+    out = gesture_agreement(read_recording(recording(name)).frames, None, GraspConfig())
+    grab, pinch = EXPECTED[name]
+    assert out["grab_agreement"] >= grab - 0.005
+    assert out["pinch_agreement"] >= pinch - 0.005

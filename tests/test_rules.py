@@ -1,0 +1,189 @@
+"""The grasp rules on hand-computed cases (SPEC §4)."""
+import math
+
+import numpy as np
+import pytest
+
+from vgrasp.config import GraspConfig
+from vgrasp.contacts import Contact, FingerContacts
+from vgrasp.rules import (
+    ObjectProps,
+    anti_disturbance,
+    bench_rules,
+    disturbance_force,
+    evaluate,
+    rule1,
+    rule2,
+    wrench_check,
+)
+from vgrasp.units import GRAVITY
+
+X, Y, Z = np.eye(3)
+
+
+def fc(names, points, normals, forces=None):
+    return FingerContacts.from_fingers(names, points, normals, forces)
+
+
+def test_two_finger_antipodal_pinch_passes_with_numbers_by_hand():
+    c = fc(["thumb", "index"], [[-0.02, 0, 0], [0.02, 0, 0]], [-X, X], [5.0, 5.0])
+    e = evaluate(c, ObjectProps(0.1, friction=0.5))
+    assert e.grasped and e.rule1.via == "thumb"
+    assert e.rule2.min_angle_deg == pytest.approx(180.0)
+    # gravity is perpendicular to both inward normals: phi = 90°, r_i = f μ sin 90° = 2.5 N each
+    assert e.anti_disturbance.resist_n == pytest.approx(5.0)
+    assert e.anti_disturbance.disturbance_n == pytest.approx(0.1 * GRAVITY)
+    assert e.anti_disturbance.per_finger_n == pytest.approx((2.5, 2.5))
+
+
+def test_same_side_contacts_fail_rule2_and_skip_anti_disturbance():
+    c = fc(["thumb", "index"], [[0.02, -0.01, 0], [0.02, 0.01, 0]], [X, X])
+    e = evaluate(c, ObjectProps(0.1))
+    assert e.rule1.passed and e.rule2.passed is False and not e.grasped
+    assert e.rule2.min_angle_deg == pytest.approx(0.0, abs=1e-6)
+    assert e.anti_disturbance.passed is None and e.anti_disturbance.resist_n is None
+    assert any("not judged" in r for r in e.reasons)
+
+
+def test_three_collinear_fingers_without_thumb_fail_rule1():
+    pts = [[0, 0.02, 0], [0.01, 0.02, 0], [0.02, 0.02, 0]]
+    r = rule1([1, 2, 3], pts, 1e-5)
+    assert not r.passed and r.via is None and r.max_triangle_area_m2 == pytest.approx(0.0, abs=1e-20)
+    e = evaluate(fc(["index", "middle", "ring"], pts, [Y, Y, Y]), ObjectProps(0.1))
+    assert e.rule1.passed is False and e.rule2.passed is None and e.anti_disturbance.passed is None
+
+
+def test_rule1_triangle_area_threshold_by_hand():
+    # right triangle with legs 10 mm and 3 mm: area 1.5e-5 m² > 1e-5, but < 2e-5
+    pts = [[0, 0, 0], [0.01, 0, 0], [0, 0.003, 0]]
+    assert rule1([1, 2, 3], pts, 1e-5).via == "triangle"
+    assert rule1([1, 2, 3], pts, 1e-5).max_triangle_area_m2 == pytest.approx(1.5e-5)
+    assert not rule1([1, 2, 3], pts, 2e-5).passed
+    assert not rule1([1, 2], pts[:2]).passed  # two fingers without the thumb
+    assert not rule1([0], pts[:1]).passed  # the thumb alone
+    assert rule1([0, 4], pts[:2]).passed
+
+
+def test_rule2_strict_threshold_and_pairings():
+    # three normals: thumb opposes index and middle, index and middle are 60° apart
+    n = [[-1, 0, 0], [math.cos(math.radians(30)), math.sin(math.radians(30)), 0],
+         [math.cos(math.radians(30)), -math.sin(math.radians(30)), 0]]
+    allp = rule2([0, 1, 2], n, 90.0, "all-pairs")
+    opp = rule2([0, 1, 2], n, 90.0, "opposition")
+    assert not allp.passed and allp.min_angle_deg == pytest.approx(60.0)
+    assert set(allp.weakest) == {"index", "middle"}
+    assert opp.passed and opp.min_angle_deg == pytest.approx(150.0)
+    # exactly 90° is not > 90°
+    assert not rule2([0, 1], [[1, 0, 0], [0, 1, 0]], 90.0).passed
+    assert rule2([0, 1], [[1, 0, 0], [0, 1, 0]], 89.9).passed
+    # opposition: a finger with no partner beyond θ fails
+    n2 = [[-1, 0, 0], [1, 0, 0], [0, 0, 1]]
+    r = rule2([0, 1, 2], n2, 90.0, "opposition")
+    assert not r.passed and r.weakest == ("middle",) and r.min_angle_deg == pytest.approx(90.0)
+    assert r.pair_angles_deg == pytest.approx((180.0, 90.0, 90.0))
+
+
+def test_friction_cone_numbers_by_hand():
+    # one finger under the object pushing up (outward normal -z, inward +z), gravity down:
+    # d = +z, phi = 0, r = f. A finger on a 45° slope: phi = 45°, r = f (cos45 + μ sin45).
+    fe = (0.0, 0.0, -2.0)
+    r = anti_disturbance([[0, 0, -1]], [3.0], 0.4, fe)
+    assert r.passed and r.resist_n == pytest.approx(3.0)
+    s = math.sqrt(0.5)
+    r = anti_disturbance([[s, 0, -s]], [2.0], 0.4, fe)
+    assert r.resist_n == pytest.approx(2.0 * (s + 0.4 * s))
+
+
+def test_friction_cone_edges_of_the_rule():
+    fe = (0.0, 0.0, -2.0)
+    s = math.sqrt(0.5)
+    r = anti_disturbance([[s, 0, -s]], [2.0], 0.4, fe)
+    assert r.resist_n == pytest.approx(2.0 * 1.4 * s)  # 1.9799 N
+    assert not r.passed
+    # a finger on top pushing down resists nothing (clamped at 0, not negative)
+    r = anti_disturbance([[0, 0, 1], [0, 0, -1]], [5.0, 1.0], 0.5, fe)
+    assert r.per_finger_n == pytest.approx((0.0, 1.0)) and not r.passed
+    # zero disturbance: nothing to resist
+    assert anti_disturbance([[1, 0, 0]], [1.0], 0.5, (0, 0, 0)).passed
+
+
+def test_disturbance_model_gravity_and_hand_acceleration():
+    cfg = GraspConfig()
+    assert disturbance_force(2.0, cfg) == pytest.approx((0, 0, -2 * GRAVITY))
+    # a hand accelerating upward at 1 m/s² adds the inertial force −m·a (down)
+    assert disturbance_force(2.0, cfg, (0, 0, 1.0)) == pytest.approx((0, 0, -2 * GRAVITY - 2.0))
+    assert disturbance_force(2.0, GraspConfig(hand_acceleration=False), (0, 0, 1.0)) == pytest.approx((0, 0, -2 * GRAVITY))
+    assert disturbance_force(2.0, GraspConfig(gravity=False)) == (0.0, 0.0, 0.0)
+
+
+def test_unknown_forces_take_finger_force_and_object_friction_overrides():
+    c = fc(["thumb", "index"], [[-0.02, 0, 0], [0.02, 0, 0]], [-X, X])
+    e = evaluate(c, ObjectProps(0.5), GraspConfig(finger_force=3.0, friction=0.5))
+    assert e.anti_disturbance.forces_n == (3.0, 3.0) and e.anti_disturbance.resist_n == pytest.approx(3.0)
+    assert not e.grasped  # 3 N < 4.905 N
+    e = evaluate(c, ObjectProps(0.5, friction=1.0), GraspConfig(finger_force=3.0, friction=0.5))
+    assert e.anti_disturbance.friction == 1.0 and e.grasped
+
+
+def test_material_overrides_theta_and_mu():
+    cfg = GraspConfig(materials={"rubber": {"angle_deg": 170.0, "friction": 1.2}})
+    n = [[-1, 0, 0], [math.cos(math.radians(15)), math.sin(math.radians(15)), 0]]  # 165° apart
+    c = fc(["thumb", "index"], [[-0.02, 0, 0], [0.02, 0, 0]], n)
+    assert evaluate(c, ObjectProps(0.1), cfg).grasped
+    e = evaluate(c, ObjectProps(0.1, material="rubber"), cfg)
+    assert e.rule2.angle_deg == 170.0 and not e.grasped
+    assert e.anti_disturbance.friction == 1.2
+
+
+def test_palm_is_never_a_finger():
+    cs = [Contact([0, 0, 0.03], [0, 0, 1], 5.0, "palm"), Contact([-0.02, 0, 0], [-1, 0, 0], 5.0, "thumb")]
+    e = evaluate(cs, ObjectProps(0.1))
+    assert e.fingers == ("thumb",) and e.palm_contact and not e.rule1.passed
+    assert any("palm" in r for r in e.reasons)
+
+
+def test_explain_to_dict_has_the_contract_keys():
+    c = fc(["thumb", "index"], [[-0.02, 0, 0], [0.02, 0, 0]], [-X, X])
+    d = evaluate(c, ObjectProps(0.1)).to_dict()
+    assert d["rule1"]["pass"] is True and d["rule2"]["pass"] is True
+    assert {"pass", "resist_n", "disturbance_n"} <= set(d["anti_disturbance"])
+    assert isinstance(d["reasons"], list) and len(d["reasons"]) == 3
+    d = evaluate(fc(["index"], [[0, 0, 0]], [X]), ObjectProps(0.1)).to_dict()
+    assert d["rule2"]["pass"] is None and d["rule2"]["min_angle_deg"] is None
+    assert d["anti_disturbance"]["pass"] is None and d["anti_disturbance"]["resist_n"] is None
+
+
+def test_wrench_check_is_stricter_than_the_friction_cone_rule():
+    # antipodal pinch through the centre of mass: both pass
+    c = fc(["thumb", "index"], [[-0.02, 0, 0], [0.02, 0, 0]], [-X, X], [5.0, 5.0])
+    cfg = GraspConfig(wrench=True)
+    e = evaluate(c, ObjectProps(0.1, friction=0.5, com=(0, 0, 0)), cfg)
+    full = 2 * 5.0 * 0.5 / (0.1 * GRAVITY)  # two full friction cones against the weight
+    assert e.grasped and e.wrench.passed
+    # the 8-edge inscribed pyramid keeps between cos(π/8) and all of the cone's reach
+    assert full * math.cos(math.pi / 8) - 1e-6 <= e.wrench.margin <= full + 1e-6
+    # the same pinch 5 cm away from the centre of mass: point contacts cannot resist the torque about
+    # the contact axis (no torsional friction) -> the cone-sum rule passes, the wrench LP fails
+    e = evaluate(c, ObjectProps(0.1, friction=0.5, com=(0, 0.05, 0)), cfg)
+    assert e.anti_disturbance.passed and not e.wrench.passed and not e.grasped
+    assert any("wrench check failed" in r for r in e.reasons)
+
+
+def test_wrench_check_bounds_normal_forces():
+    # a finger under the object, 1 N available vs 2 N weight at the contact point: fails; 3 N passes
+    r = wrench_check([[0, 0, -0.01]], [[0, 0, -1]], [1.0], 0.5, (0, 0, -2.0), (0, 0, 0))
+    assert not r.passed and r.margin == pytest.approx(0.5, rel=1e-6)
+    r = wrench_check([[0, 0, -0.01]], [[0, 0, -1]], [3.0], 0.5, (0, 0, -2.0), (0, 0, 0))
+    assert r.passed and r.margin == pytest.approx(1.5, rel=1e-6)
+
+
+def test_object_props_validation():
+    with pytest.raises(ValueError, match="-1"):
+        ObjectProps(-1.0)
+    with pytest.raises(ValueError, match="friction"):
+        ObjectProps(1.0, friction=-0.1)
+
+
+def test_bench_rules_returns_the_key():
+    out = bench_rules(n=200, repeats=1)
+    assert out["rules_us"] > 0 and out["rules_numpy_us"] > 0 and "aggregate_us" in out

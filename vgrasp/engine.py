@@ -1,0 +1,289 @@
+"""The grasp engine: per frame, FSM + rules -> attach / hold / release (+ snapback), with events.
+
+Call :meth:`GraspEngine.step` once per frame *after* :meth:`vgrasp.tracking.HandTracker.step`
+(which has driven the physics hands and stepped the physics). Per tracked side:
+
+1. the grab/pinch FSM (:class:`vgrasp.gestures.grab.GraspFSM`, thresholds from the hand id's
+   calibrated thumb metacarpal ``m``) is fed the tracked hand;
+2. the physics contacts between that hand and every registered object are read and wrapped into
+   typed records (:func:`vgrasp.contacts.contacts_from_pybullet`);
+3. not holding: when the FSM is in the gesture state and an object's contacts pass Rule 1, Rule 2
+   and anti-disturbance (:func:`vgrasp.rules.evaluate`), the object's frame is fixed to the palm by a
+   constraint at the current relative pose (attach), and the FSM moves to S3;
+4. holding: the object is released when the FSM leaves the gesture state — then snapback (seed 001
+   eqs 7–10) puts the object back where it was when the release began — or when the rules fail
+   (tracking loss included) continuously for longer than ``hold_grace_s``.
+
+Every decision is an :class:`Event` with time, frame, reason and the explain record.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pybullet
+
+from .config import GraspConfig
+from .contacts import FingerContacts, finger_contacts_from_pybullet
+from .gestures.grab import GraspFSM, HandState, apply_snapback
+from .leap.frame import Frame
+from .rules import ObjectProps, evaluate
+from .tracking import HandTracker
+from .units import mat_to_quat
+
+#: Force bound of the attach constraint (N). Far above any hand-held object's weight and inertial
+#: load (a 1 kg object shaken at 5 g is ~50 N) so a held object follows the palm rigidly, yet finite
+#: so an object pinned against the world cannot fling the hand.
+ATTACH_MAX_FORCE_N = 500.0
+#: Hand acceleration estimates (from successive palm velocities) are clipped to this magnitude
+#: (m/s²): Leap velocities are noisy, and a human hand rarely exceeds ~50 m/s² (fast flapping).
+MAX_HAND_ACCELERATION = 50.0
+
+_NO_CONTACTS = finger_contacts_from_pybullet((), -1, {})
+
+EVENT_KINDS = ("gesture_enter", "gesture_leave", "attach", "release", "snapback", "rules_failing",
+               "tracking_lost")
+
+
+@dataclass(frozen=True)
+class Event:
+    """One engine decision.
+
+    t : s (frame time); frame : frame id; side : hand side; kind : one of :data:`EVENT_KINDS`;
+    object : body id or None; reason : words; explain : the rule explain record (dict) when rules
+    were evaluated; data : anything else (e.g. snapback details).
+    """
+
+    t: float
+    frame: int
+    side: str
+    kind: str
+    object: int | None = None
+    reason: str = ""
+    explain: dict | None = None
+    data: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {"t": round(self.t, 6), "frame": self.frame, "side": self.side, "event": self.kind,
+               "object": self.object, "reason": self.reason}
+        if self.explain is not None:
+            out["explain"] = self.explain
+        if self.data:
+            out.update(self.data)
+        return out
+
+
+@dataclass
+class _Side:
+    hand_id: int | None = None
+    fsm: GraspFSM | None = None
+    held: int | None = None
+    constraint: int | None = None
+    fail_since: float | None = None
+    last_seen: float | None = None
+    last_velocity: np.ndarray | None = None
+    last_t: float | None = None
+    state: HandState | None = None
+
+
+class GraspEngine:
+    """Attach / hold / release objects with the physics hands of a :class:`HandTracker`.
+
+    Parameters
+    ----------
+    tracker : HandTracker
+        Owns the sim and the hand bodies; the engine reads its bodies and models.
+    config : GraspConfig
+    """
+
+    def __init__(self, tracker: HandTracker, config: GraspConfig | None = None):
+        self.tracker = tracker
+        self.sim = tracker.sim
+        self.config = config or GraspConfig()
+        self.objects: dict[int, ObjectProps] = {}
+        self.sides: dict[str, _Side] = {}
+        self.events: list[Event] = []
+        self.last_explain: dict = {}  # side -> the latest Explain record (rules evaluated)
+        self.last_step: dict = {}  # side -> the FSM's GestureStep of the latest frame
+
+    # -- setup -----------------------------------------------------------------------------------
+    def register_object(self, body: int, props: ObjectProps) -> None:
+        """Make a body graspable (others, e.g. the table, are ignored)."""
+        self.objects[int(body)] = props
+
+    def held(self, side: str) -> int | None:
+        s = self.sides.get(side)
+        return None if s is None else s.held
+
+    # -- per frame -------------------------------------------------------------------------------
+    def step(self, frame: Frame) -> list[Event]:
+        """Run the FSM and the rules for every tracked side; return this frame's events."""
+        out: list[Event] = []
+        seen = set()
+        for hand in frame.hands:
+            body = self.tracker.bodies.get(hand.side)
+            if body is None:
+                continue
+            seen.add(hand.side)
+            out.extend(self._step_hand(frame, hand, body))
+        for side, s in self.sides.items():  # tracked before, missing now: tracking loss
+            if side not in seen and s.held is not None:
+                out.extend(self._hold_without_hand(frame, side, s))
+        self.events.extend(out)
+        return out
+
+    def _side(self, hand, body) -> _Side:
+        s = self.sides.setdefault(hand.side, _Side())
+        if s.hand_id != hand.hand_id or s.fsm is None:
+            # a new hand id: the device refitted its model, so a new m and an empty history. A held
+            # object stays held; from now on the rules (and their grace period) decide its release
+            # until the new FSM has entered and left the gesture state.
+            s.hand_id = hand.hand_id
+            s.fsm = GraspFSM(body.model.thumb_metacarpal, self.config)
+            s.last_velocity = None
+        return s
+
+    def _acceleration(self, s: _Side, hand, t: float):
+        if not self.config.hand_acceleration:
+            return None
+        a = None
+        if s.last_velocity is not None and s.last_t is not None and t > s.last_t:
+            a = (hand.palm_velocity - s.last_velocity) / (t - s.last_t)
+            n = float(np.linalg.norm(a))
+            if n > MAX_HAND_ACCELERATION:
+                a = a * (MAX_HAND_ACCELERATION / n)
+        s.last_velocity = hand.palm_velocity
+        s.last_t = t
+        return a
+
+    def contacts(self, side: str) -> dict[int, FingerContacts]:
+        """The hand's current contacts with registered objects, aggregated per finger: ``{body: FingerContacts}``."""
+        body = self.tracker.bodies[side]
+        pts = self.sim.client.getContactPoints(bodyA=body.body)
+        by_obj: dict[int, list] = {}
+        for p in pts:
+            if p[2] in self.objects:
+                by_obj.setdefault(p[2], []).append(p)
+        return {o: finger_contacts_from_pybullet(v, o, body.link_map, body.body) for o, v in sorted(by_obj.items())}
+
+    def evaluate(self, side: str, obj: int, contacts: FingerContacts, hand_acceleration=None):
+        """The rules on one object's aggregated contacts; returns the explain record."""
+        return evaluate(contacts, self.objects[obj], self.config, hand_acceleration=hand_acceleration)
+
+    def _step_hand(self, frame: Frame, hand, body) -> list[Event]:
+        t, fid, side = frame.timestamp, frame.frame_id, hand.side
+        s = self._side(hand, body)
+        ev: list[Event] = []
+        gs = s.fsm.update(hand, t)
+        self.last_step[side] = gs
+        s.state = s.fsm.history[len(s.fsm.history) - 1]
+        s.last_seen = t
+        acc = self._acceleration(s, hand, t)
+        if gs.entered:
+            ev.append(Event(t, fid, side, "gesture_enter", reason=f"{gs.entered} value below G_T"))
+        if gs.left:
+            ev.append(Event(t, fid, side, "gesture_leave", reason=f"{gs.released_gesture} value reached R_T"))
+        if s.held is not None:
+            if gs.left:
+                ev.extend(self._release(frame, side, s, "the hand left the gesture state", gs.snapback))
+                return ev
+            contacts = self.contacts(side).get(s.held, _NO_CONTACTS)
+            ex = self.evaluate(side, s.held, contacts, acc)
+            self.last_explain[side] = ex
+            if ex.grasped:
+                s.fail_since = None
+            else:
+                if s.fail_since is None:
+                    s.fail_since = t
+                    ev.append(Event(t, fid, side, "rules_failing", s.held, "rules fail; grace period starts",
+                                    ex.to_dict()))
+                if t - s.fail_since > self.config.hold_grace_s:
+                    ev.extend(self._release(frame, side, s, f"rules failed for more than {self.config.hold_grace_s} s",
+                                            None, ex.to_dict()))
+            return ev
+        if s.fsm.in_gesture:
+            for obj, contacts in self.contacts(side).items():
+                ex = self.evaluate(side, obj, contacts, acc)
+                self.last_explain[side] = ex
+                if ex.grasped:
+                    ev.append(self._attach(frame, side, s, obj, "rules passed in the gesture state", ex.to_dict()))
+                    break
+        return ev
+
+    def _hold_without_hand(self, frame: Frame, side: str, s: _Side) -> list[Event]:
+        t = frame.timestamp
+        ev = []
+        if s.fail_since is None:
+            s.fail_since = s.last_seen if s.last_seen is not None else t
+            ev.append(Event(t, frame.frame_id, side, "tracking_lost", s.held, "the hand is not tracked; grace period starts"))
+        if t - s.fail_since > self.config.hold_grace_s:
+            ev.extend(self._release(frame, side, s, f"tracking lost for more than {self.config.hold_grace_s} s", None))
+        return ev
+
+    # -- attach / release ----------------------------------------------------------------------------
+    def _attach(self, frame, side: str, s: _Side, obj: int, reason: str, explain: dict | None) -> Event:
+        c = self.sim.client
+        body = self.tracker.bodies[side]
+        hp, hq = c.getBasePositionAndOrientation(body.body)
+        op, oq = c.getBasePositionAndOrientation(obj)
+        ip, iq = c.invertTransform(hp, hq)
+        rp, rq = c.multiplyTransforms(ip, iq, op, oq)  # object pose in the palm frame
+        s.constraint = c.createConstraint(body.body, -1, obj, -1, pybullet.JOINT_FIXED, [0, 0, 0],
+                                          list(rp), [0, 0, 0], parentFrameOrientation=list(rq))
+        c.changeConstraint(s.constraint, maxForce=ATTACH_MAX_FORCE_N)
+        s.held = obj
+        s.fail_since = None
+        if s.fsm.in_gesture:
+            s.fsm.attach()
+        return Event(frame.timestamp, frame.frame_id, side, "attach", obj, reason, explain,
+                     {"object_position": [round(v, 6) for v in op]})
+
+    def _release(self, frame, side: str, s: _Side, reason: str, snapback=None, explain=None) -> list[Event]:
+        c = self.sim.client
+        obj = s.held
+        if s.constraint is not None:
+            c.removeConstraint(s.constraint)
+        s.constraint = None
+        s.held = None
+        s.fail_since = None
+        if s.fsm is not None:
+            s.fsm.detach()
+        ev = [Event(frame.timestamp, frame.frame_id, side, "release", obj, reason, explain)]
+        if snapback is not None and s.state is not None:
+            op, oq = c.getBasePositionAndOrientation(obj)
+            pos, orn = apply_snapback(op, oq, snapback, s.state)
+            c.resetBasePositionAndOrientation(obj, pos.tolist(), orn.tolist())
+            c.resetBaseVelocity(obj, [0, 0, 0], [0, 0, 0])
+            ev.append(Event(frame.timestamp, frame.frame_id, side, "snapback", obj,
+                            f"back {snapback.steps_back} frames to t={snapback.state.timestamp:.4f} s (stop: {snapback.stop})",
+                            data={"steps_back": snapback.steps_back, "stop": snapback.stop,
+                                  "to_t": round(snapback.state.timestamp, 6),
+                                  "dP_m": [round(float(v), 6) for v in snapback.dP],
+                                  "object_position": [round(float(v), 6) for v in pos]}))
+        return ev
+
+    # -- programmatic control ------------------------------------------------------------------------
+    def force_attach(self, side: str, obj: int, frame: Frame | None = None) -> Event:
+        """Attach ``obj`` to ``side``'s palm now, without the rules (e.g. a scripted task start)."""
+        if obj not in self.objects:
+            raise ValueError(f"object {obj} is not registered")
+        body = self.tracker.bodies.get(side)
+        if body is None:
+            raise ValueError(f"no tracked {side} hand")
+        s = self.sides.setdefault(side, _Side())
+        if s.held is not None:
+            self._release(frame or Frame(self.sim.time_s), side, s, "forced re-attach")
+        fr = frame or Frame(self.sim.time_s)
+        e = self._attach(fr, side, s, obj, "forced", None)
+        self.events.append(e)
+        return e
+
+    def force_release(self, side: str, frame: Frame | None = None) -> list[Event]:
+        """Release whatever ``side`` holds, now (no snapback)."""
+        s = self.sides.get(side)
+        if s is None or s.held is None:
+            return []
+        ev = self._release(frame or Frame(self.sim.time_s), side, s, "forced")
+        self.events.extend(ev)
+        return ev

@@ -1,0 +1,354 @@
+"""Per-frame signal processing on validated frames: velocity-cutoff noise suppression and One Euro.
+
+**Velocity cutoff** (seed 001 eqs 5–6), per hand side, on the palm position::
+
+    V_i = | P_i - mean(P_{i-4}, ..., P_i) |        (the last five accepted states, candidate included)
+
+A hand with ``V_i >= v_cutoff_m`` is dropped from the frame and counted under ``velocity_cutoff``;
+a frame left without a hand is dropped (``apply`` returns ``None``). The history restarts
+
+* on a new hand id (Leap refitted the hand: a new track),
+* after a gap longer than ``max_gap_s`` since the last accepted state, and
+* when a hand would be dropped for the ``max_consecutive_drops + 1``-th time in a row: it is
+  accepted as the start of a new history, so a genuine fast relocation is rejected for at most
+  ``max_consecutive_drops`` frames instead of forever.
+
+With fewer than five states in the history the mean is over those there are (the first state of a
+track has ``V = 0``).
+
+**One Euro** (Casiez, Roussel & Vogel, CHI 2012), optional, on every coordinate of the palm position,
+the joints and the carpal points: ``x̂ = a x + (1 - a) x̂_prev`` with ``a = 1 / (1 + τ/T_e)``,
+``τ = 1 / (2π f_c)``, ``f_c = min_cutoff + beta |dx̂/dt|`` and the derivative itself smoothed at
+``d_cutoff``. Its state restarts on the same events as the velocity history.
+
+Default ``v_cutoff_m`` = 30 mm, chosen by measurement: the largest ``V_i`` over the six shared Leap
+recordings is 17.45 mm (grab.json.lz; flapping 15.38 mm, HandSplay 7.35 mm, waiting 3.55 mm, pinch
+0.99 mm, pinch-57fps 1.17 mm; reproduce with :func:`max_palm_deviation`), while a 5 cm jump of a
+still hand in one frame gives ``V = 0.8 · 50 = 40 mm``. 30 mm keeps every real frame (1.7× margin)
+and drops such jumps.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .leap.frame import Frame, HandFrame
+
+# -- defaults (where they come from) --------------------------------------------------------------
+#: Seed 001 eq 5: the mean runs over P_{i-4..i}, i.e. five states including the candidate.
+VELOCITY_WINDOW = 5
+#: Measured (module docstring): max V_i over the shared recordings is 17.45 mm; a 5 cm one-frame
+#: jump gives 40 mm. 30 mm separates them.
+V_CUTOFF_M = 0.030
+#: Judgement: at 110 Hz, 5 frames ≈ 45 ms of rejection before a relocation is accepted.
+MAX_CONSECUTIVE_DROPS = 5
+#: Judgement: beyond 0.1 s (≈ 11 Leap frames) since the last accepted state the palm may really be
+#: elsewhere, so the position history no longer says what "noise" is.
+MAX_GAP_S = 0.1
+#: Casiez et al. 2012 recommend starting from min_cutoff = 1 Hz and d_cutoff = 1 Hz.
+ONE_EURO_MIN_CUTOFF_HZ = 1.0
+ONE_EURO_D_CUTOFF_HZ = 1.0
+#: Judgement for hand positions in metres: at a typical hand speed of 0.5 m/s the cutoff rises to
+#: 1 + 80·0.5 = 41 Hz, a lag of τ = 1/(2π·41 Hz) ≈ 4 ms ≈ 2 mm, while a still hand keeps ~1 Hz
+#: (jitter strongly smoothed). Tune with Casiez's procedure (beta = 0, set min_cutoff for the
+#: jitter at rest, then raise beta until the lag in fast moves is acceptable).
+ONE_EURO_BETA = 80.0
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Noise suppression and smoothing settings (a ``[filters]`` table in TOML).
+
+    Attributes
+    ----------
+    velocity_cutoff : bool
+        Apply the seed-001 velocity cutoff.
+    v_cutoff_m : float
+        ``V_cutoff``, metres (a position deviation per frame, as in eq 5).
+    window : int
+        States in the mean of eq 5 (candidate included).
+    max_consecutive_drops : int
+        After this many drops in a row the next state restarts the history (accepted).
+    max_gap_s : float
+        A longer gap since the last accepted state restarts the history, s.
+    one_euro : bool
+        Apply the One Euro filter (default off).
+    min_cutoff_hz, beta, d_cutoff_hz : float
+        One Euro parameters (Hz, Hz per m/s, Hz).
+    """
+
+    velocity_cutoff: bool = True
+    v_cutoff_m: float = V_CUTOFF_M
+    window: int = VELOCITY_WINDOW
+    max_consecutive_drops: int = MAX_CONSECUTIVE_DROPS
+    max_gap_s: float = MAX_GAP_S
+    one_euro: bool = False
+    min_cutoff_hz: float = ONE_EURO_MIN_CUTOFF_HZ
+    beta: float = ONE_EURO_BETA
+    d_cutoff_hz: float = ONE_EURO_D_CUTOFF_HZ
+
+    def __post_init__(self):
+        for name in ("velocity_cutoff", "one_euro"):
+            if type(getattr(self, name)) is not bool:
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        for name in ("window", "max_consecutive_drops"):
+            v = getattr(self, name)
+            if type(v) is not int or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        for name in ("v_cutoff_m", "max_gap_s", "min_cutoff_hz", "d_cutoff_hz"):
+            v = getattr(self, name)
+            if type(v) not in (int, float) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if type(self.beta) not in (int, float) or not math.isfinite(self.beta) or self.beta < 0:
+            raise ValueError(f"beta must be a number >= 0, got {self.beta!r}")
+        object.__setattr__(self, "beta", float(self.beta))
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "FilterConfig":
+        """Build from a mapping; unknown keys are an error (a typo must not pass silently)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"filter config must be a table, got {data!r}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown filter config keys {unknown}; known: {sorted(known)}")
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path, section: str = "filters") -> "FilterConfig":
+        """Load from a TOML file: its ``[section]`` table if present, else its top level.
+
+        A missing or unparsable file raises :class:`~vgrasp.errors.InputError`; bad values ``ValueError``.
+        """
+        try:
+            with open(Path(path), "rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read filter config ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{path}: not TOML ({exc})") from None
+        return cls.from_dict(data.get(section, data) if section else data)
+
+
+def _alpha(te: float, cutoff):
+    """Smoothing factor for period ``te`` (s) and cutoff frequency (Hz, scalar or array)."""
+    tau = 1.0 / (2.0 * math.pi * cutoff)
+    return 1.0 / (1.0 + tau / te)
+
+
+class _Track:
+    """Filter state of one hand side."""
+
+    __slots__ = ("hand_id", "hist", "n", "head", "last_t", "drops", "x", "dx", "carp")
+
+    def __init__(self, window: int):
+        self.hist = np.zeros((max(window - 1, 1), 3))
+        self.reset(None)
+
+    def reset(self, hand_id) -> None:
+        self.hand_id = hand_id
+        self.n = 0  # states in hist
+        self.head = 0
+        self.last_t = None
+        self.drops = 0
+        self.x = None  # One Euro: last filtered values (k, 3)
+        self.dx = None
+        self.carp = False
+
+    def push(self, p: np.ndarray, t: float) -> None:
+        if self.hist.shape[0]:
+            self.hist[self.head] = p
+            self.head = (self.head + 1) % self.hist.shape[0]
+            self.n = min(self.n + 1, self.hist.shape[0])
+        self.last_t = t
+        self.drops = 0
+
+
+class FrameFilter:
+    """Apply a :class:`FilterConfig` frame by frame (stateful; one per stream).
+
+    Attributes
+    ----------
+    dropped : dict[str, int]
+        Hands dropped, by reason (``{"velocity_cutoff": n}``).
+    dropped_by_side : dict[str, int]
+        The same per hand side.
+    frames_dropped : int
+        Frames that lost every hand (``apply`` returned ``None``).
+    resets : int
+        History restarts after ``max_consecutive_drops`` (genuine relocations accepted).
+    """
+
+    def __init__(self, config: FilterConfig | None = None):
+        self.config = config or FilterConfig()
+        self._tracks: dict[str, _Track] = {}
+        self.dropped: dict[str, int] = {}
+        self.dropped_by_side: dict[str, int] = {}
+        self.frames_dropped = 0
+        self.resets = 0
+        self._hist_len = self.config.window - 1
+
+    def reset(self) -> None:
+        """Forget all history (counts are kept)."""
+        self._tracks.clear()
+
+    def apply(self, frame: Frame) -> Frame | None:
+        """Filter one frame: the frame (possibly with fewer, smoothed hands) or ``None`` if all were dropped."""
+        cfg = self.config
+        t = frame.timestamp
+        out: list[HandFrame] = []
+        changed = False
+        for h in frame.hands:
+            tr = self._tracks.get(h.side)
+            if tr is None:
+                tr = self._tracks[h.side] = _Track(cfg.window)
+            if tr.hand_id != h.hand_id or (tr.last_t is not None and t - tr.last_t > cfg.max_gap_s):
+                tr.reset(h.hand_id)
+            p = h.palm_position
+            if cfg.velocity_cutoff and tr.n and self._hist_len:
+                k = tr.n
+                mean = (tr.hist[:k].sum(axis=0) + p) / (k + 1)
+                d = p - mean
+                v = math.sqrt(float(d @ d))
+                if v >= cfg.v_cutoff_m:
+                    if tr.drops < cfg.max_consecutive_drops:
+                        tr.drops += 1
+                        self.dropped["velocity_cutoff"] = self.dropped.get("velocity_cutoff", 0) + 1
+                        self.dropped_by_side[h.side] = self.dropped_by_side.get(h.side, 0) + 1
+                        changed = True
+                        continue
+                    tr.reset(h.hand_id)
+                    self.resets += 1
+            if cfg.one_euro:
+                h = self._one_euro(tr, h, t)
+                changed = True
+            tr.push(p, t)
+            out.append(h)
+        if not changed:
+            return frame
+        if not out:
+            self.frames_dropped += 1
+            return None
+        return Frame(timestamp=t, frame_id=frame.frame_id, hands=tuple(out))
+
+    def _one_euro(self, tr: _Track, h: HandFrame, t: float) -> HandFrame:
+        cfg = self.config
+        has_carp = h.carp is not None
+        parts = [h.palm_position[None, :], h.joints.reshape(20, 3)]
+        if has_carp:
+            parts.append(h.carp)
+        x = np.concatenate(parts)
+        if tr.x is None or tr.carp != has_carp or tr.last_t is None or t <= tr.last_t:
+            tr.x, tr.dx, tr.carp = x, np.zeros_like(x), has_carp
+            return h
+        te = t - tr.last_t
+        dx = (x - tr.x) / te
+        edx = tr.dx + _alpha(te, cfg.d_cutoff_hz) * (dx - tr.dx)
+        a = _alpha(te, cfg.min_cutoff_hz + cfg.beta * np.abs(edx))
+        xf = tr.x + a * (x - tr.x)
+        tr.x, tr.dx = xf, edx
+        # The smoothed values are convex combinations of finite inputs: finite, same shapes; the
+        # palm basis does not depend on them, so the validated hand is updated without revalidation.
+        out = copy.copy(h)
+        palm = xf[0].copy()
+        joints = xf[1:21].reshape(5, 4, 3).copy()
+        for arr in (palm, joints):
+            arr.setflags(write=False)
+        object.__setattr__(out, "palm_position", palm)
+        object.__setattr__(out, "joints", joints)
+        if has_carp:
+            carp = xf[21:26].copy()
+            carp.setflags(write=False)
+            object.__setattr__(out, "carp", carp)
+        return out
+
+
+def palm_deviation(positions: np.ndarray, window: int = VELOCITY_WINDOW) -> np.ndarray:
+    """Eq 5's ``V_i`` for a sequence of palm positions ``(n, 3)`` m with nothing dropped, ``(n,)`` m."""
+    p = np.asarray(positions, dtype=float)
+    out = np.empty(len(p))
+    for i in range(len(p)):
+        w = p[max(0, i - window + 1) : i + 1]
+        out[i] = np.linalg.norm(p[i] - w.mean(axis=0))
+    return out
+
+
+def max_palm_deviation(frames, window: int = VELOCITY_WINDOW) -> float:
+    """Largest ``V_i`` (m) over the tracks (side, hand id) of a frame sequence — how ``V_CUTOFF_M`` was chosen."""
+    tracks: dict[tuple, list] = {}
+    for f in frames:
+        for h in f.hands:
+            tracks.setdefault((h.side, h.hand_id), []).append(h.palm_position)
+    return max((float(palm_deviation(np.array(v), window).max()) for v in tracks.values()), default=0.0)
+
+
+def bench_filters(frames=None, repeats: int = 3) -> dict:
+    """Per-frame cost of the filter (µs) against the per-frame cost of parsing (same run).
+
+    Returns ``{"filter_us", "one_euro_us", "parse_us", "ratio"}`` with ``ratio = filter_us / parse_us``.
+    ``frames`` defaults to a synthetic moving hand; the parse baseline re-parses those frames' v6 form.
+    """
+    from .leap.protocol import frame_to_v6, parse_v6_frame
+
+    if frames is None:
+        frames = _synthetic_frames(500)
+    raws = [frame_to_v6(f) for f in frames]
+
+    def timed(fn) -> float:
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - t0)
+        return best / len(frames) * 1e6
+
+    def run(cfg):
+        def go():
+            ff = FrameFilter(cfg)
+            for f in frames:
+                ff.apply(f)
+
+        return go
+
+    def parse():
+        for r in raws:
+            parse_v6_frame(r)
+
+    filter_us = timed(run(FilterConfig()))
+    one_euro_us = timed(run(FilterConfig(one_euro=True)))
+    parse_us = timed(parse)
+    return {
+        "filter_us": filter_us,
+        "one_euro_us": one_euro_us,
+        "parse_us": parse_us,
+        "ratio": filter_us / parse_us,
+    }
+
+
+def _synthetic_frames(n: int, seed: int = 0) -> list[Frame]:
+    """A right hand moving on a smooth path at 110 Hz (for the benchmark)."""
+    rng = np.random.default_rng(seed)
+    base = rng.normal(scale=0.02, size=(5, 4, 3))
+    out = []
+    for i in range(n):
+        t = i / 110.0
+        off = np.array([0.05 * math.sin(t), 0.2, 0.15 + 0.03 * math.cos(t)])
+        h = HandFrame(
+            side="right",
+            hand_id=1,
+            palm_position=off,
+            palm_normal=(0.0, 0.0, -1.0),
+            palm_direction=(0.0, 1.0, 0.0),
+            palm_velocity=(0.0, 0.0, 0.0),
+            joints=base + off,
+        )
+        out.append(Frame(timestamp=t, frame_id=i, hands=(h,)))
+    return out

@@ -1,0 +1,82 @@
+"""Geometry-only view of an object, for contact queries without physics (python-fcl BVH)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import trimesh
+
+from .mesh import mass_properties, process_mesh
+from .spec import ObjectSpec
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectGeometry:
+    """A closed mesh in the object frame with outward face normals.
+
+    mesh
+        ``trimesh.Trimesh``, metres, object frame (the frame :func:`load_object` positions).
+    name
+        Object name.
+    com
+        (3,) m, centre of mass (uniform density) in the object frame.
+
+    The face normals (:attr:`face_normals`, (F, 3) unit) point out of the solid: the mesh is
+    consistently wound with positive volume (checked by mesh processing).
+    """
+
+    mesh: trimesh.Trimesh
+    name: str
+    com: np.ndarray = field(repr=False)
+
+    @classmethod
+    def from_spec(cls, spec: ObjectSpec) -> "ObjectGeometry":
+        """Process the spec's mesh (read, scale, repair) without touching physics or the cache."""
+        mesh = process_mesh(spec.mesh, spec.scale).mesh
+        com = mass_properties(mesh, spec.material.density).com
+        return cls(mesh=mesh, name=spec.name, com=com)
+
+    @classmethod
+    def from_prepared(cls, prepared) -> "ObjectGeometry":
+        """The mesh stored in a cache entry (identical to what the physics body was built from)."""
+        return cls(mesh=prepared.mesh(), name=prepared.name, com=np.asarray(prepared.com, dtype=float))
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(V, 3) m."""
+        return np.asarray(self.mesh.vertices, dtype=float)
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(F, 3) vertex indices, counter-clockwise seen from outside."""
+        return np.asarray(self.mesh.faces, dtype=np.int64)
+
+    @cached_property
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) outward unit normals."""
+        return np.asarray(self.mesh.face_normals, dtype=float)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) m, axis-aligned bounds in the object frame."""
+        return np.asarray(self.mesh.bounds, dtype=float)
+
+    @property
+    def bounding_radius(self) -> float:
+        """m, the largest distance of a vertex from the COM."""
+        return float(np.max(np.linalg.norm(self.vertices - self.com, axis=1)))
+
+    def bvh(self):
+        """A python-fcl ``BVHModel`` of the mesh (built once, then reused)."""
+        return self._bvh
+
+    @cached_property
+    def _bvh(self):
+        import fcl
+
+        model = fcl.BVHModel()
+        model.beginModel(len(self.vertices), len(self.faces))
+        model.addSubModel(self.vertices, self.faces.astype(np.int32))
+        model.endModel()
+        return model

@@ -1,0 +1,353 @@
+"""Mesh processing: read, scale, repair-or-refuse, mass properties, convexity and convex parts.
+
+Pure geometry (trimesh + numpy); no physics. Every mesh that leaves :func:`process_mesh` is closed
+(watertight), consistently wound with outward face normals, and encloses a positive volume, in the
+object frame (the mesh file's own frame, scaled).
+
+Note: this trimesh install has no ``rtree``, so nothing here uses trimesh's ray/proximity queries.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..errors import InputError
+from .spec import MESH_SUFFIXES
+
+log = logging.getLogger(__name__)
+
+#: A mesh whose volume is at least this share of its convex hull's volume is treated as convex and
+#: collides as its hull (the hull then adds at most 1 % volume). Judgement call; part of the cache key.
+CONVEX_VOLUME_RATIO = 0.99
+#: A repaired mesh enclosing less than this share of its hull's volume is a sheet, not a solid: refuse.
+MIN_SOLID_RATIO = 1e-4
+#: Faces above which a warning is logged: hull/decomposition size costs physics time (SPEC §7).
+LARGE_MESH_FACES = 50_000
+
+
+@dataclass(frozen=True)
+class ProcessedMesh:
+    """A closed, outward-wound mesh in the object frame.
+
+    mesh
+        ``trimesh.Trimesh`` (metres, object frame, scale applied).
+    repairs
+        What was changed to make it closed, e.g. ``("merged 24 duplicate vertices", "filled 1 hole")``;
+        empty when the file was already clean.
+    """
+
+    mesh: trimesh.Trimesh
+    repairs: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Rigid-body properties of a closed mesh at a density.
+
+    volume (m³), mass (kg), com (3,) m in the object frame, inertia (3, 3) kg·m² about the COM in
+    object axes, principal_moments (3,) kg·m² ascending, principal_axes (3, 3) rotation whose columns
+    are the principal axes in object axes (det = +1).
+    """
+
+    volume: float
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    principal_moments: np.ndarray
+    principal_axes: np.ndarray
+
+
+# -- reading --------------------------------------------------------------------------------------
+def read_mesh(path) -> trimesh.Trimesh:
+    """Read a mesh file (obj, stl, ply, glb/gltf, off) as one triangle mesh, unprocessed.
+
+    Scenes (glb, multi-object obj) are concatenated in their scene-graph placement.
+
+    Raises
+    ------
+    InputError
+        Missing file, unsupported suffix, unreadable content, or no triangles.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise InputError(f"{path}: unsupported mesh format {path.suffix!r}; use one of {list(MESH_SUFFIXES)}")
+    if not path.is_file():
+        raise InputError(f"{path}: no such mesh file")
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for malformed files
+        raise InputError(f"{path}: cannot read mesh ({type(exc).__name__}: {exc})") from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise InputError(f"{path}: no triangles in the mesh")
+    return trimesh.Trimesh(np.asarray(loaded.vertices, dtype=float), np.asarray(loaded.faces, dtype=np.int64),
+                           process=False)
+
+
+def read_obj_groups(path) -> list[trimesh.Trimesh]:
+    """The ``o``/``g`` groups of an OBJ file as separate meshes (e.g. VHACD output, one hull each).
+
+    Faces before any group line form a group of their own. Texture/normal indices are ignored.
+    """
+    path = Path(path)
+    verts: list[list[float]] = []
+    groups: list[list[list[int]]] = [[]]
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc})") from None
+    for lineno, line in enumerate(text.splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        tag = parts[0]
+        try:
+            if tag == "v":
+                verts.append([float(x) for x in parts[1:4]])
+            elif tag in ("o", "g"):
+                if groups[-1]:
+                    groups.append([])
+            elif tag == "f":
+                idx = []
+                for tok in parts[1:]:
+                    i = int(tok.split("/")[0])
+                    idx.append(i - 1 if i > 0 else len(verts) + i)
+                for k in range(1, len(idx) - 1):  # fan-triangulate polygons
+                    groups[-1].append([idx[0], idx[k], idx[k + 1]])
+        except ValueError:
+            raise InputError(f"{path}:{lineno}: malformed OBJ line {line.strip()!r}") from None
+    v = np.asarray(verts, dtype=float).reshape(-1, 3)
+    out = []
+    for g in groups:
+        if not g:
+            continue
+        f = np.asarray(g, dtype=np.int64)
+        if f.min() < 0 or f.max() >= len(v):
+            raise InputError(f"{path}: face index out of range (file has {len(v)} vertices)")
+        m = trimesh.Trimesh(v, f, process=False)
+        m.remove_unreferenced_vertices()
+        out.append(m)
+    if not out:
+        raise InputError(f"{path}: no faces in the file")
+    return out
+
+
+def scale_matrix(scale) -> np.ndarray:
+    """4×4 homogeneous scaling for a (3,) per-axis scale."""
+    s = np.asarray(scale, dtype=float)
+    return np.diag([s[0], s[1], s[2], 1.0])
+
+
+# -- repair ---------------------------------------------------------------------------------------
+def _edge_face_counts(mesh: trimesh.Trimesh) -> tuple[int, int]:
+    """(boundary edges used by one face, non-manifold edges used by more than two)."""
+    edges = np.sort(mesh.edges, axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return int(np.sum(counts == 1)), int(np.sum(counts > 2))
+
+
+def _boundary_loops(mesh: trimesh.Trimesh) -> list[list[tuple[int, int]]] | None:
+    """Directed boundary edges chained into closed loops, or ``None`` when they do not chain."""
+    edges = mesh.edges  # directed, in face winding order
+    key = np.sort(edges, axis=1)
+    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    boundary = edges[counts[inv.ravel()] == 1]
+    nxt: dict[int, int] = {}
+    for a, b in boundary:
+        if int(a) in nxt:  # a vertex where two boundary loops touch: ambiguous
+            return None
+        nxt[int(a)] = int(b)
+    loops = []
+    seen: set[int] = set()
+    for start in list(nxt):
+        if start in seen:
+            continue
+        loop, v = [], start
+        while v not in seen:
+            seen.add(v)
+            if v not in nxt:
+                return None
+            loop.append((v, nxt[v]))
+            v = nxt[v]
+        if v != start:
+            return None
+        loops.append(loop)
+    return loops
+
+
+def _fill_holes(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
+    """Close every boundary loop with a fan around its centroid. Returns (mesh, holes filled)."""
+    loops = _boundary_loops(mesh)
+    if not loops:
+        return mesh, 0
+    verts = [np.asarray(mesh.vertices)]
+    faces = [np.asarray(mesh.faces)]
+    n = len(mesh.vertices)
+    for loop in loops:
+        ids = np.array([a for a, _ in loop])
+        centre = mesh.vertices[ids].mean(axis=0)
+        verts.append(centre[None, :])
+        # the existing face has edge a->b; the patch must traverse it b->a to be consistently wound
+        faces.append(np.array([[b, a, n] for a, b in loop], dtype=np.int64))
+        n += 1
+    out = trimesh.Trimesh(np.vstack(verts), np.vstack(faces), process=False)
+    return out, len(loops)
+
+
+def repair_mesh(mesh: trimesh.Trimesh, label: str) -> ProcessedMesh:
+    """Make ``mesh`` closed and outward-wound, or refuse.
+
+    Steps: drop non-finite input; merge duplicate vertices; drop degenerate and duplicate faces; fill
+    holes (a fan per boundary loop); fix winding and orientation per connected body.
+
+    Raises
+    ------
+    InputError
+        ``"{label}: not watertight after repair: ..."`` with the open/non-manifold edge counts, or
+        a mesh that encloses no volume.
+    """
+    v = np.asarray(mesh.vertices, dtype=float)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{label}: mesh has non-finite vertex coordinates")
+    if len(f) < 4:
+        raise InputError(f"{label}: a closed mesh needs at least 4 faces, got {len(f)}")
+    if len(mesh.faces) > LARGE_MESH_FACES:
+        log.warning("%s: %d faces; large meshes cost physics and contact time", label, len(f))
+    repairs: list[str] = []
+    m = trimesh.Trimesh(v, f, process=False)
+    n_v = len(m.vertices)
+    m.merge_vertices(merge_tex=True, merge_norm=True)
+    if len(m.vertices) < n_v:
+        repairs.append(f"merged {n_v - len(m.vertices)} duplicate vertices")
+    n_f = len(m.faces)
+    m.update_faces(m.nondegenerate_faces())
+    m.update_faces(m.unique_faces())
+    m.remove_unreferenced_vertices()
+    if len(m.faces) < n_f:
+        repairs.append(f"removed {n_f - len(m.faces)} degenerate or duplicate faces")
+    open_edges, nonmanifold = _edge_face_counts(m)
+    if nonmanifold:
+        raise InputError(f"{label}: not watertight: {nonmanifold} non-manifold edges (shared by more than two "
+                         f"faces); cannot repair automatically")
+    if open_edges:
+        m, holes = _fill_holes(m)
+        if holes:
+            repairs.append(f"filled {holes} hole{'s' if holes != 1 else ''} ({open_edges} open edges)")
+    before = m.faces.copy()
+    trimesh.repair.fix_normals(m, multibody=True)
+    if not np.array_equal(before, m.faces):
+        repairs.append("fixed face winding/orientation")
+    if not m.is_watertight:
+        open_edges, nonmanifold = _edge_face_counts(m)
+        raise InputError(f"{label}: not watertight after repair: {open_edges} open edges, {nonmanifold} "
+                         f"non-manifold edges; close the mesh in a mesh editor")
+    if not m.is_winding_consistent:
+        raise InputError(f"{label}: inconsistent face winding that could not be fixed")
+    hull_volume = float(m.convex_hull.volume)
+    if not (m.volume > 0 and m.volume >= MIN_SOLID_RATIO * hull_volume):
+        raise InputError(f"{label}: the mesh encloses no volume ({m.volume:.3g} m³ vs hull {hull_volume:.3g} m³); "
+                         f"it is a sheet, not a solid")
+    return ProcessedMesh(m, tuple(repairs))
+
+
+def process_mesh(path, scale=(1.0, 1.0, 1.0)) -> ProcessedMesh:
+    """Read ``path``, apply the (3,) ``scale``, repair or refuse (see :func:`repair_mesh`)."""
+    mesh = read_mesh(path)
+    t = scale_matrix(scale)
+    mesh.apply_transform(t)
+    try:
+        return repair_mesh(mesh, str(path))
+    except InputError:
+        # An OBJ of several closed groups that touch (a set of hulls sharing vertices) is
+        # non-manifold once merged; each group on its own may still be closed.
+        if Path(path).suffix.lower() != ".obj":
+            raise
+        groups = read_obj_groups(path)
+        if len(groups) < 2:
+            raise
+    done = []
+    for i, g in enumerate(groups):
+        g.apply_transform(t)
+        done.append(repair_mesh(g, f"{path} (group {i})"))
+    merged = trimesh.util.concatenate([d.mesh for d in done])
+    repairs = [f"repaired {len(groups)} OBJ groups separately (they touch)"]
+    repairs += [r for d in done for r in d.repairs]
+    return ProcessedMesh(merged, tuple(repairs))
+
+
+# -- mass properties ------------------------------------------------------------------------------
+def mass_properties(mesh: trimesh.Trimesh, density: float) -> MassProperties:
+    """Volume, mass, COM and inertia of a closed mesh of uniform ``density`` (kg/m³).
+
+    For a mesh made of several overlapping closed parts (a set of convex hulls), the volume is the
+    sum of the parts', so overlaps count twice.
+    """
+    props = trimesh.triangles.mass_properties(mesh.triangles, density=density)
+    volume = float(props.volume)
+    com = np.asarray(props.center_mass, dtype=float)
+    inertia = np.asarray(props.inertia, dtype=float)
+    inertia = 0.5 * (inertia + inertia.T)
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0
+    return MassProperties(volume=volume, mass=float(props.mass), com=com, inertia=inertia,
+                          principal_moments=moments, principal_axes=axes)
+
+
+# -- convexity ------------------------------------------------------------------------------------
+def convexity(mesh: trimesh.Trimesh) -> float:
+    """Volume of the mesh over the volume of its convex hull (1.0 = convex)."""
+    return float(mesh.volume / mesh.convex_hull.volume)
+
+
+def convex_bodies(mesh: trimesh.Trimesh, ratio: float = CONVEX_VOLUME_RATIO) -> list[trimesh.Trimesh] | None:
+    """If ``mesh`` is two or more closed bodies that are each convex, their hulls; else ``None``.
+
+    pybullet_data's duck, teddy and random_urdfs meshes are such sets (VHACD outputs): they are their
+    own decomposition.
+    """
+    bodies = mesh.split(only_watertight=False)
+    if len(bodies) < 2:
+        return None
+    hulls = []
+    for b in bodies:
+        if not b.is_watertight or b.volume <= 0:
+            return None
+        h = b.convex_hull
+        if b.volume < ratio * h.volume:
+            return None
+        hulls.append(h)
+    return hulls
+
+
+def hulls_of_parts(parts: list[trimesh.Trimesh], label: str) -> list[trimesh.Trimesh]:
+    """Convex hulls of the given parts; refuses a part with no volume."""
+    out = []
+    for i, p in enumerate(parts):
+        try:
+            h = p.convex_hull
+        except Exception as exc:  # qhull fails on flat/degenerate point sets
+            raise InputError(f"{label}: convex part {i} is degenerate ({exc})") from None
+        if not (h.volume > 0):
+            raise InputError(f"{label}: convex part {i} has no volume")
+        out.append(h)
+    return out
+
+
+def write_obj(path, parts: list[trimesh.Trimesh], *, precision: int = 7) -> None:
+    """Write meshes as one OBJ file, one ``o part_<i>`` group per mesh (PyBullet: one hull each)."""
+    lines = ["# written by vgrasp.objects.mesh.write_obj"]
+    offset = 1
+    fmt = f"{{:.{precision}g}}"
+    for i, p in enumerate(parts):
+        lines.append(f"o part_{i}")
+        for x, y, z in np.asarray(p.vertices, dtype=float):
+            lines.append(f"v {fmt.format(x)} {fmt.format(y)} {fmt.format(z)}")
+        for a, b, c in np.asarray(p.faces, dtype=np.int64) + offset:
+            lines.append(f"f {a} {b} {c}")
+        offset += len(p.vertices)
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
