@@ -1,0 +1,118 @@
+"""``vgrasp tabletop``: seed 000's pick-and-place in the three control modes, with the assessment index."""
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+from ..assess import AssessOptions, Trial, assess
+from ..errors import InputError
+from ..tasks.tabletop import CAUSES, DEFAULT_TABLETOP, MODES, TabletopConfig, run_trials, summarise
+from ._common import print_json, progress
+
+#: trials.csv columns: the four `vgrasp assess` reads first, then the extras.
+CSV_COLUMNS = ("mode", "t", "e", "s", "cause", "trial", "seed", "grasped", "operator_s", "robot_s", "records",
+               "actions", "undesired")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "tabletop",
+        help="simulated tabletop pick-and-place in seed 000's control modes (PR2 gripper, pepper shaker, tray)",
+        description="Run headless trials of the tabletop task: a simulated operator (hand frames with tracking "
+        "noise, occlusions and positioning error) drives a PR2 gripper through the gesture recogniser "
+        "(Algorithm 1 + Table II) in demonstration, teleoperation and/or semi-teleoperation mode. Prints per "
+        "mode the mean time, grasping error and success rate, and the entropy-weighted assessment when two or "
+        "more modes ran. Same seed, same results.",
+    )
+    p.add_argument("--mode", choices=MODES + ("all",), default="all", help="control mode (default: all three)")
+    p.add_argument("--trials", type=int, default=20, help="trials per mode (default 20, as seed 000)")
+    p.add_argument("--seed", type=int, default=0, help="run seed; per-trial seeds derive from it (default 0)")
+    p.add_argument("--config", metavar="TOML", help="TabletopConfig overrides (keys = field names)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (per-mode means and the assessment)")
+    p.add_argument("--out", metavar="DIR", help="write trials.csv, assessment.json, index.png, confusion.png")
+    p.set_defaults(func=run)
+
+
+def _write_csv(path: Path, results) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in results:
+            row = r.row()
+            row["grasped"] = int(r.grasped)
+            w.writerow(row)
+
+
+def run(args) -> int:
+    if args.trials < 2:
+        raise InputError(f"--trials must be at least 2 (sample variances need two), got {args.trials}")
+    try:
+        config = TabletopConfig.from_toml(args.config) if args.config else DEFAULT_TABLETOP
+    except (OSError, ValueError, TypeError) as exc:
+        raise InputError(f"{args.config}: {exc}") from None
+    modes = MODES if args.mode == "all" else (args.mode,)
+    with progress("tabletop trials", enabled=not args.json) as update:
+        results = run_trials(modes, args.trials, args.seed, config, progress=update)
+    summary = summarise(results)
+    assessment = None
+    if len(modes) >= 2:
+        try:
+            assessment = assess([Trial(r.mode, r.t, r.e, r.s) for r in results], AssessOptions())
+        except ValueError as exc:  # e.g. every error exactly zero: no inverse
+            assessment = None
+            summary_warning = str(exc)
+        else:
+            summary_warning = None
+    else:
+        summary_warning = "assessment needs at least two modes"
+    files = {}
+    if args.out:
+        out = Path(args.out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            _write_csv(out / "trials.csv", results)
+            files["trials"] = str(out / "trials.csv")
+            from ..control_plots import plot_confusion, plot_index
+
+            pairs = [p for r in results for p in r.pairs]
+            files["confusion"] = str(plot_confusion(pairs, out / "confusion.png",
+                                                    labels=sorted({t for t, _ in pairs}, key=_label_order),
+                                                    title="simulated per-frame recognition rate"))
+            if assessment is not None:
+                (out / "assessment.json").write_text(json.dumps(assessment.as_dict(), indent=1) + "\n")
+                files["assessment"] = str(out / "assessment.json")
+                files["index"] = str(plot_index(assessment, out / "index.png"))
+        except OSError as exc:
+            raise InputError(f"{args.out}: cannot write outputs ({exc})") from None
+    if args.json:
+        obj = {"seed": args.seed, "trials": args.trials, "modes": summary,
+               "assessment": assessment.as_dict() if assessment is not None else None}
+        if summary_warning:
+            obj["warning"] = summary_warning
+        if files:
+            obj["files"] = files
+        print_json(obj)
+        return 0
+    print(f"tabletop: {args.trials} trials per mode, seed {args.seed}")
+    print(f"{'mode':<22}{'t mean s':>10}{'e mean mm':>11}{'|e| mm':>9}{'success':>9}  causes")
+    for m, s in summary.items():
+        causes = ", ".join(f"{c} {s['causes'][c]}" for c in CAUSES)
+        print(f"{m:<22}{s['t_mean']:>10.2f}{s['e_mean']:>11.2f}{s['e_abs_mean']:>9.2f}{s['success_rate']:>9.2f}  {causes}")
+    if assessment is not None:
+        print("assessment (entropy weights, N=max, e=mean |e|):")
+        print("  weights t, t_var, e, e_var, success: " + ", ".join(f"{w:.4f}" for w in assessment.weights))
+        for m in assessment.ranking:
+            print(f"  {m:<20}{assessment.index[assessment.modes.index(m)]:>9.4f}")
+    elif summary_warning:
+        print(f"note: {summary_warning}", file=sys.stderr)
+    for k, v in files.items():
+        print(f"{k}: {v}")
+    return 0
+
+
+def _label_order(label: str) -> int:
+    from ..gestures.poses import LABELS
+
+    return LABELS.index(label) if label in LABELS else len(LABELS)

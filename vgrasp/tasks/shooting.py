@@ -1,0 +1,639 @@
+"""The virtual shooting trial (seed 001 §7): a manipulator holds a gun and shoots at the 10-ring target.
+
+Two worlds, as in the seed's teleoperation set-up: the **hand side** (the operator's virtual hand, the
+virtual gun it grasps, the grasp engine) and the **arm side** (the Baxter left arm holding the gun at its
+flange, the target paper). Both are :class:`~vgrasp.sim.Sim` s of their own.
+
+One operation (``operation index`` n of a subject in a mode), simulated time from the start signal:
+
+* **gesture** — the operator (:class:`~vgrasp.operators.human.GestureOperator`) reaches for the virtual
+  gun and closes the hand; the frames go through the :class:`~vgrasp.tracking.HandTracker` and the
+  :class:`~vgrasp.engine.GraspEngine`, which must validate the grasp (attach). At attach the gun's pose
+  relative to the palm (``palm2gun``) carries over to the arm: the arm's gun is fixed at the flange with
+  ``flange2gun = palm2gun``, the arm is placed so the barrel points at the start aim point, and the
+  :class:`~vgrasp.arm.mapping.CartesianMapper` engages (incremental control, eq 11 axes, scale k, the
+  clutch). From then on each frame's palm maps to a flange target, which the arm follows (IK, position
+  motors) after the gesture latency. The trigger is the index curl, recognised in each frame's joint
+  angles (:class:`TriggerDetector`).
+* **handle** — :class:`~vgrasp.operators.handle.HandleOperator` drives a
+  :class:`~vgrasp.operators.handle.Gamepad` (rate control, dead band, speed levels, latency); the gun is
+  fixed at the flange with the nominal grip transform; the fire button shoots.
+
+A shot is a ray from the arm's gun muzzle along its barrel (:func:`vgrasp.tasks.target.shoot`, PyBullet
+``rayTest``) scored by ring; the time is the simulated time from the start signal to the shot.
+"""
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from collections import deque
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..arm.dh import BAXTER_LEFT, rotation_error
+from ..arm.mapping import CartesianMapper, MappingConfig
+from ..arm.pose import invert, pose_matrix
+from ..operators.handle import Gamepad, GamepadConfig, HandleOperator
+from ..operators.human import GestureOperator, GestureScene, TrackingNoise
+from ..operators.subject import Population, subject_seed
+from ..sim.world import Sim, SimConfig
+from ..units import quat_to_mat
+from .target import Target, add_target_board, shoot
+
+MODES = ("gesture", "handle")
+MODE_CODES = {"gesture": 1, "handle": 2}
+GRASPS = ("engine", "none")
+
+# --- geometry and numerics: judgement calls ------------------------------------------------------------
+#: The gun's grip frame in the palm frame for a pistol grip (palm axes: x = y × z, y = normal out of the
+#: palm, z = toward the fingers). Grip x (forward, along the barrel) = palm z, grip y = palm y, grip z (up
+#: the grip) = −palm x; the grip centre sits 3 cm out of the palm centre (palm half thickness 12 mm + the
+#: grip's half width 15 mm + a little squeeze room).
+PALM2GRIP_R = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])  # columns: grip x, y, z
+PALM2GRIP_OFFSET_M = 0.03
+#: Gun orientation on the arm side: barrel (object x) along base −x, the grip's up (object z) along +z.
+#: With eq 11 the hand moving away from the user (world +y) moves the arm along base −x, so the target
+#: lies along −x and hand right/up = aim right/up.
+ARM_GUN_R = np.diag([-1.0, -1.0, 1.0])
+#: Damped-least-squares damping and orientation weight of the per-frame IK tracking step (the same
+#: values as :mod:`vgrasp.arm.dh`'s IK).
+TRACK_DAMPING = 0.01
+TRACK_ORIENTATION_WEIGHT = 0.3
+#: IK iterations per control tick (the target moves ≤ a few mm per tick; two steps converge to < 0.1 mm).
+TRACK_ITERATIONS = 2
+#: Rest pose of the hand on the hand side: palm 18 cm above the device, palm down (world), fingers away.
+HAND_REST_POSITION = (0.0, -0.05, 0.18)
+HAND_REST_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+#: Where the virtual gun waits on the hand side (object frame origin, world m), pointing away (+y).
+HAND_GUN_POSITION = (0.05, 0.12, 0.12)
+HAND_GUN_R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+#: The pedestal the virtual gun rests on: under the slide's front (object x ≥ this), clear of the grip.
+PEDESTAL_X_MIN = 0.09
+#: Trigger recogniser thresholds on the index flexion sum (rad): grip posture 60°, pulled 155°.
+TRIGGER_FIRE_RAD = math.radians(120.0)
+TRIGGER_REARM_RAD = math.radians(95.0)
+
+
+def _vec(name, v, n=3):
+    a = tuple(float(x) for x in v)
+    if len(a) != n or not all(math.isfinite(x) for x in a):
+        raise ValueError(f"{name} must be {n} finite numbers, got {list(v)!r}")
+    return a
+
+
+@dataclass(frozen=True)
+class ShootingConfig:
+    """The trial protocol and scene (TOML: top-level keys, plus ``[mapping]``, ``[gamepad]``,
+    ``[population]``, ``[tracking_noise]`` tables).
+
+    subjects, shots, modes, seed : seed 001 §7: 15 subjects, 10 operations per mode, both modes.
+    target_distance_m : muzzle (home) to target plane. Seed 001 gives none; 1.0 m (judgement).
+    start_offset_min_m, start_offset_max_m : distance of the start aim point from the target centre
+        (uniform, uniform direction); the operator must bring the aim over. Judgement: 6–15 cm.
+    home_muzzle : the home muzzle position in the arm base frame (m): reachable by the Baxter arm with
+        the gun pointing along −x.
+    rate_hz : tracking / control rate (a Leap's 110 Hz).
+    visual_delay_s : stereo camera → HMD display latency before the subject sees the scene (judgement,
+        0.1 s for a video see-through HMD).
+    hmd_pixel_rad : angular size of one HMD pixel (Oculus CV1: 1080 × 1200 per eye over ~94° → ~1.5 mrad).
+    viewing_distance_m : camera to target (m): the perception floor is one pixel at that distance.
+    gesture_latency_s : hand → arm command latency of the gesture mode (Leap pipeline + mapping; judgement
+        0.05 s; the handle's latency is ``gamepad.latency_s``).
+    max_operation_s : an operation without a shot by then ends as a miss (ring 0).
+    grasp : "engine" (the engine must validate the grasp — the protocol) or "none" (the operation starts
+        with the gun at the flange in the nominal grip and the hand already aiming; for testing the aiming
+        chain).
+    arm_solver_iterations : PyBullet solver iterations of the arm world (the arm has no contacts).
+    """
+
+    subjects: int = 15
+    shots: int = 10
+    modes: tuple = MODES
+    seed: int = 1
+    target_distance_m: float = 1.0
+    start_offset_min_m: float = 0.06
+    start_offset_max_m: float = 0.15
+    home_muzzle: tuple = (0.45, 0.5, 0.3)
+    rate_hz: float = 110.0
+    visual_delay_s: float = 0.1
+    hmd_pixel_rad: float = 0.0015
+    viewing_distance_m: float = 1.5
+    gesture_latency_s: float = 0.05
+    max_operation_s: float = 60.0
+    grasp: str = "engine"
+    hand_side: str = "right"
+    arm_solver_iterations: int = 20
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    gamepad: GamepadConfig = field(default_factory=GamepadConfig)
+    population: Population = field(default_factory=Population)
+    tracking_noise: TrackingNoise = field(default_factory=TrackingNoise)
+    engine: dict = field(default_factory=lambda: {"pairing": "opposition"})
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        for name in ("subjects", "shots", "seed", "arm_solver_iterations"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "seed" else 1):
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        modes = tuple(self.modes)
+        if not modes or any(m not in MODES for m in modes) or len(set(modes)) != len(modes):
+            raise ValueError(f"modes must be a non-empty subset of {list(MODES)}, got {list(modes)}")
+        set_(self, "modes", modes)
+        for name in ("target_distance_m", "start_offset_max_m", "rate_hz", "viewing_distance_m",
+                     "max_operation_s", "hmd_pixel_rad"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in ("start_offset_min_m", "visual_delay_s", "gesture_latency_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        if self.start_offset_min_m > self.start_offset_max_m:
+            raise ValueError(f"start_offset_min_m must not exceed start_offset_max_m, got "
+                             f"{self.start_offset_min_m} > {self.start_offset_max_m}")
+        set_(self, "home_muzzle", _vec("home_muzzle", self.home_muzzle))
+        if self.grasp not in GRASPS:
+            raise ValueError(f"grasp must be one of {list(GRASPS)}, got {self.grasp!r}")
+        if self.hand_side not in ("right", "left"):
+            raise ValueError(f"hand_side must be 'right' or 'left', got {self.hand_side!r}")
+        for name, cls in (("mapping", MappingConfig), ("gamepad", GamepadConfig), ("population", Population),
+                          ("tracking_noise", TrackingNoise)):
+            v = getattr(self, name)
+            if isinstance(v, dict):
+                v = cls.from_dict(v) if hasattr(cls, "from_dict") else cls(**v)
+                set_(self, name, v)
+            if not isinstance(v, cls):
+                raise ValueError(f"{name} must be a table of {cls.__name__} settings")
+        if self.mapping.mode != "incremental":
+            raise ValueError(f"the shooting task uses incremental mapping (seed 001 §5), got mode {self.mapping.mode!r}")
+        if not isinstance(self.engine, dict):
+            raise ValueError(f"engine must be a table of GraspConfig settings, got {self.engine!r:.60}")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ShootingConfig":
+        data = dict(data)
+        trial = data.pop("trial", {})
+        merged = {**trial, **data}
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(merged) - known)
+        if unknown:
+            raise ValueError(f"unknown shooting setting(s) {unknown}; known: {sorted(known)}")
+        for k in ("modes", "home_muzzle"):
+            if isinstance(merged.get(k), list):
+                merged[k] = tuple(merged[k])
+        return cls(**merged)
+
+    @classmethod
+    def from_toml(cls, path) -> "ShootingConfig":
+        p = Path(path)
+        try:
+            with p.open("rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as exc:
+            raise ValueError(f"{p}: cannot read config ({exc.strerror or exc})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{p}: not valid TOML ({exc})") from None
+        try:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{p}: {exc}") from None
+
+    def to_dict(self) -> dict:
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        for k in ("mapping", "gamepad", "tracking_noise"):
+            d[k] = asdict(d[k])
+        d["population"] = {f.name: asdict(getattr(self.population, f.name)) for f in fields(self.population)}
+        d["modes"] = list(self.modes)
+        d["home_muzzle"] = list(self.home_muzzle)
+        return d
+
+    @property
+    def perception_floor_m(self) -> float:
+        """SD floor of the perceived aim error: one HMD pixel at the viewing distance (m)."""
+        return self.hmd_pixel_rad * self.viewing_distance_m
+
+
+# --- the trigger recogniser -------------------------------------------------------------------------------
+class TriggerDetector:
+    """The trigger gesture from a frame's joint angles: the index finger's flexion sum (retargeted with the
+    hand model) rising through ``fire_rad`` after having been below ``rearm_rad`` (hysteresis)."""
+
+    def __init__(self, model, fire_rad: float = TRIGGER_FIRE_RAD, rearm_rad: float = TRIGGER_REARM_RAD):
+        if not rearm_rad < fire_rad:
+            raise ValueError(f"rearm_rad must be below fire_rad, got {rearm_rad} >= {fire_rad}")
+        self.model, self.fire_rad, self.rearm_rad = model, fire_rad, rearm_rad
+        self.armed = False
+
+    def curl(self, hand) -> float:
+        q = self.model.retarget(hand)
+        return float(q[1, 1] + q[1, 2] + q[1, 3])
+
+    def update(self, hand) -> bool:
+        c = self.curl(hand)
+        if c <= self.rearm_rad:
+            self.armed = True
+            return False
+        if self.armed and c >= self.fire_rad:
+            self.armed = False
+            return True
+        return False
+
+
+# --- the arm side ------------------------------------------------------------------------------------------
+def nominal_palm2obj(tool) -> np.ndarray:
+    """The gun's object frame in the palm frame for the designed pistol grip (4×4)."""
+    P2G = np.eye(4)
+    P2G[:3, :3] = PALM2GRIP_R
+    P2G[:3, 3] = [0.0, PALM2GRIP_OFFSET_M, 0.0]
+    O2G = pose_matrix(tool.grip_position, tool.grip_orientation)  # grip frame in the object frame
+    return P2G @ invert(O2G)
+
+
+class ArmScene:
+    """The arm side: Baxter left arm (base at the world origin), the target, and the gun at the flange."""
+
+    def __init__(self, config: ShootingConfig, sim: Sim | None = None):
+        from ..arm.body import ArmBody
+        from ..objects import load_object, resolve_object
+
+        self.config = config
+        self.sim = sim or Sim(SimConfig(solver_iterations=config.arm_solver_iterations))
+        self.arm = ArmBody(self.sim, BAXTER_LEFT)
+        self.chain = BAXTER_LEFT
+        spec = resolve_object("gun")
+        if spec.tool is None:
+            raise ValueError("the gun spec has no [tool] (muzzle, barrel axis, grip frame)")
+        self.tool = spec.tool
+        self.gun = load_object(self.sim, spec, position=(0.0, 0.0, -5.0))
+        lp, lo = self.sim.client.getDynamicsInfo(self.gun.body_id, -1)[3:5]
+        self._obj2com = pose_matrix(lp, lo)
+        self.muzzle_obj = np.asarray(self.tool.muzzle)
+        self.barrel_obj = np.asarray(self.tool.barrel_axis)
+        home = np.asarray(config.home_muzzle)
+        centre = home - np.array([config.target_distance_m, 0.0, 0.0])
+        self.target = Target(centre, normal=(1.0, 0.0, 0.0), up=(0.0, 0.0, 1.0))
+        self.board = add_target_board(self.sim, self.target)
+        self._constraint = None
+        self.flange2obj = None
+        self.q_cmd = None
+
+    # -- setting up an operation ---------------------------------------------------------------------------
+    def mount(self, flange2obj: np.ndarray, offset_uv) -> float:
+        """Fix the gun at the flange with ``flange2obj`` and place the arm so the barrel points at the start
+        aim point ``centre + offset_uv`` (perpendicular to the target). Returns the IK position error (m)."""
+        c = self.sim.client
+        if self._constraint is not None:
+            c.removeConstraint(self._constraint)
+        self.flange2obj = np.asarray(flange2obj, dtype=float)
+        t = self.target
+        aim = t.centre + offset_uv[0] * t.u + offset_uv[1] * t.v
+        muzzle = aim + t.normal * self.config.target_distance_m
+        G = np.eye(4)
+        G[:3, :3] = ARM_GUN_R
+        G[:3, 3] = muzzle - ARM_GUN_R @ self.muzzle_obj
+        F = G @ invert(self.flange2obj)
+        res = self.chain.ik(F, None, rng=np.random.default_rng(0))
+        self.q_cmd = res.q.copy()
+        self.arm.reset(res.q)
+        self._constraint = self.arm.attach(self.gun.body_id, self.flange2obj @ self._obj2com)
+        return float(res.pos_error_m)
+
+    # -- per tick -------------------------------------------------------------------------------------------
+    def track(self, T_flange: np.ndarray) -> None:
+        """Joint targets toward a flange pose (base = world frame) by damped least squares from the last
+        command (the target moves little per tick)."""
+        q = self.q_cmd
+        lam2 = TRACK_DAMPING ** 2
+        w = TRACK_ORIENTATION_WEIGHT
+        for _ in range(TRACK_ITERATIONS):
+            F = self.chain.fk(q)
+            J = self.chain.jacobian(q).copy()
+            e = np.concatenate([T_flange[:3, 3] - F[:3, 3], w * rotation_error(T_flange[:3, :3], F[:3, :3])])
+            J[3:] *= w
+            q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e), self.chain.lower, self.chain.upper)
+        self.q_cmd = q
+        self.arm.set_joint_targets(q)
+
+    def gun_pose(self) -> np.ndarray:
+        pos, quat = self.gun.pose()
+        return pose_matrix(pos, quat)
+
+    def muzzle_ray(self) -> tuple[np.ndarray, np.ndarray]:
+        G = self.gun_pose()
+        return G[:3, :3] @ self.muzzle_obj + G[:3, 3], G[:3, :3] @ self.barrel_obj
+
+    def aim_error(self) -> np.ndarray:
+        """Where the barrel line meets the target plane, in target (u, v) coordinates (m)."""
+        p, d = self.muzzle_ray()
+        n = self.target.normal
+        den = float(d @ n)
+        if abs(den) < 1e-9:
+            return np.array([np.inf, np.inf])
+        s = float((self.target.centre - p) @ n) / den
+        return self.target.to_plane(p + s * d)
+
+    def fire(self):
+        p, d = self.muzzle_ray()
+        return shoot(self.sim, p, d, 3.0 * self.config.target_distance_m + 1.0, target=self.target,
+                     board_id=self.board, ignore=(self.gun.body_id, self.arm.body_id))
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+class _Delay:
+    """A transport delay for (flange target, fire) commands."""
+
+    def __init__(self, latency: float):
+        self.latency = latency
+        self.q: deque = deque()
+        self.current = None
+
+    def push(self, t, T, fire):
+        self.q.append((t, T, fire))
+
+    def pop(self, t):
+        fire = False
+        while self.q and self.q[0][0] <= t - self.latency + 1e-12:
+            _, T, f = self.q.popleft()
+            fire = fire or f
+            if T is not None:
+                self.current = T
+        return self.current, fire
+
+
+class _Seen:
+    """What the subject sees: the aim error ``visual_delay_s`` ago."""
+
+    def __init__(self, delay: float):
+        self.delay = delay
+        self.q: deque = deque()
+        self.value = None
+
+    def push(self, t, e):
+        self.q.append((t, e))
+
+    def at(self, t):
+        while self.q and self.q[0][0] <= t - self.delay + 1e-12:
+            self.value = self.q.popleft()[1]
+        return self.value
+
+
+# --- the hand side (gesture mode with the grasp engine) ------------------------------------------------------
+class HandScene:
+    """The operator's virtual hand, the virtual gun on a pedestal, the tracker and the grasp engine."""
+
+    def __init__(self, config: ShootingConfig, model):
+        from ..config import GraspConfig
+        from ..engine import GraspEngine
+        from ..objects import ObjectGeometry, load_object, resolve_object
+        from ..rules import ObjectProps
+        from ..tracking import HandTracker
+        from ..units import mat_to_quat
+
+        self.sim = Sim()
+        spec = resolve_object("gun")
+        geo = ObjectGeometry.from_spec(spec)
+        v = np.asarray(geo.mesh.vertices)
+        front = v[v[:, 0] >= PEDESTAL_X_MIN]
+        pos = np.asarray(HAND_GUN_POSITION)
+        self.gun = load_object(self.sim, spec, position=pos, orientation=mat_to_quat(HAND_GUN_R))
+        # pedestal: a static box under the slide's front, its top at the lowest point there
+        lo = HAND_GUN_R @ front.min(axis=0) + pos
+        hi = HAND_GUN_R @ front.max(axis=0) + pos
+        box_lo, box_hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        top = float(front[:, 2].min()) + pos[2]
+        half = [(box_hi[0] - box_lo[0]) / 2, (box_hi[1] - box_lo[1]) / 2, top / 2]
+        self.sim.add_box(half, [(box_hi[0] + box_lo[0]) / 2, (box_hi[1] + box_lo[1]) / 2, top / 2])
+        self.tracker = HandTracker(self.sim, lambda h: model, sides=(model.side,))
+        gcfg = GraspConfig(**config.engine) if config.engine else GraspConfig()
+        self.engine = GraspEngine(self.tracker, gcfg)
+        m = spec.material
+        self.engine.register_object(self.gun.body_id, ObjectProps(mass=self.gun.mass, friction=m.friction,
+                                                                  material=m.name))
+        self.side = model.side
+        self.gun_pose0 = (pos, mat_to_quat(HAND_GUN_R))
+
+    def grasp_palm_pose(self, palm2obj) -> tuple[np.ndarray, np.ndarray]:
+        """Palm (position, palm2world) that holds the waiting gun with ``palm2obj``."""
+        G = pose_matrix(*self.gun_pose0)
+        P = G @ invert(palm2obj)
+        return P[:3, 3].copy(), P[:3, :3].copy()
+
+    def step(self, frame) -> bool:
+        self.tracker.step(frame)
+        self.engine.step(frame)
+        return self.engine.held(self.side) == self.gun.body_id
+
+    def palm2obj(self) -> np.ndarray:
+        body = self.tracker.bodies[self.side]
+        pp, pq = body.palm_pose()
+        op, oq = self.gun.pose()
+        return invert(pose_matrix(pp, pq)) @ pose_matrix(op, oq)
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+# --- one subject × mode ---------------------------------------------------------------------------------------
+def start_offsets(config: ShootingConfig, subject: int) -> np.ndarray:
+    """(shots, 2) start aim offsets (m, target u/v) of a subject — the same in both modes (common random
+    numbers), from (seed, subject) only."""
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, subject, 0x0FF]))
+    r = rng.uniform(config.start_offset_min_m, config.start_offset_max_m, config.shots)
+    a = rng.uniform(0.0, 2 * math.pi, config.shots)
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def trial_rng(config: ShootingConfig, subject: int, mode: str) -> np.random.Generator:
+    """The generator of one subject × mode, from (seed, subject, mode) only — never execution order."""
+    return np.random.default_rng(np.random.SeedSequence([config.seed, subject, MODE_CODES[mode]]))
+
+
+def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = True, subject_params=None) -> dict:
+    """All operations of one subject in one mode. Returns ``{"subject", "mode", "shots": [record...],
+    "sim_time_s", "wall_s", "subject_params"}``; a record is ``{subject, mode, index, time_s, ring,
+    hit_x, hit_y, on_board, grasp_s, corrections, offset_m}`` (hit point in the target plane, m)."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    t_wall = time.perf_counter()
+    params = subject_params or config.population.sample(np.random.default_rng(subject_seed(config.seed, subject)))
+    rng = trial_rng(config, subject, mode)
+    offsets = start_offsets(config, subject)
+    arm = ArmScene(config)
+    sim_time = 0.0
+    shots = []
+    try:
+        if mode == "handle":
+            op = HandleOperator(params, rng, config.gamepad, rate_hz=config.rate_hz, noisy=noisy)
+            for i in range(config.shots):
+                rec = _handle_operation(config, arm, op, offsets[i])
+                shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
+                sim_time += rec["time_s"]
+        else:
+            from ..hand import default_hand
+
+            model = default_hand(config.hand_side)
+            op = GestureOperator(params, model, rng, rate_hz=config.rate_hz, noise=config.tracking_noise,
+                                 noisy=noisy)
+            for i in range(config.shots):
+                rec = _gesture_operation(config, arm, op, model, offsets[i])
+                shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
+                sim_time += rec["time_s"]
+    finally:
+        arm.close()
+    return {"subject": subject, "mode": mode, "shots": shots, "sim_time_s": sim_time,
+            "wall_s": time.perf_counter() - t_wall, "subject_params": params.to_dict()}
+
+
+def _substeps(sim: Sim, t_next: float) -> int:
+    n = int((t_next - sim.time_s) / sim.config.timestep_s + 1e-9)
+    return max(n, 0)
+
+
+def _result(t, fired, grasp_s, corrections, offset) -> dict:
+    hx = hy = None
+    if fired is None:
+        ring, on_board = 0, False
+    else:
+        shot, uv = fired
+        ring, on_board = shot.ring, shot.on_board
+        if uv is not None:
+            hx, hy = float(uv[0]), float(uv[1])
+    return {"time_s": round(float(t), 6), "ring": int(ring), "hit_x": hx, "hit_y": hy, "on_board": bool(on_board),
+            "grasp_s": None if grasp_s is None else round(float(grasp_s), 6), "corrections": int(corrections),
+            "offset_m": [round(float(x), 6) for x in offset]}
+
+
+def _fire(arm: ArmScene):
+    """The shot and its hit point in target (u, v) coordinates (None when it hit nothing)."""
+    shot = arm.fire()
+    return shot, (None if shot.point is None else arm.target.to_plane(shot.point))
+
+
+def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator, offset) -> dict:
+    palm2obj = nominal_palm2obj(arm.tool)
+    arm.mount(palm2obj, offset)
+    pad = Gamepad(config.gamepad)
+    seen = _Seen(config.visual_delay_s)
+    T = arm.chain.fk(arm.q_cmd)
+    u, v = arm.target.u, arm.target.v
+    dt = 1.0 / config.rate_hz
+    t0 = arm.sim.time_s
+    op.begin(config.perception_floor_m, 0.0)
+    k = 0
+    while True:
+        t = k * dt
+        seen.push(t, arm.aim_error())
+        inp = op.tick(t, seen.at(t))
+        pad.push(t, inp)
+        vel, fire = pad.output(t)
+        if fire:
+            shot = _fire(arm)
+            pulses = sum(1 for _, s in op.log if s == "push")
+            return _result(t, shot, None, pulses, offset)
+        T = T.copy()
+        T[:3, 3] += (vel[0] * u + vel[1] * v) * dt
+        arm.track(T)
+        k += 1
+        arm.sim.step(_substeps(arm.sim, t0 + k * dt))
+        if k * dt > config.max_operation_s:
+            return _result(k * dt, None, None, 0, offset)
+
+
+def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperator, model, offset) -> dict:
+    from ..leap.frame import Frame
+
+    dt = 1.0 / config.rate_hz
+    engine_grasp = config.grasp == "engine"
+    hand = HandScene(config, model) if engine_grasp else None
+    try:
+        palm2obj_nominal = nominal_palm2obj(arm.tool)
+        if engine_grasp:
+            grasp_p, grasp_R = hand.grasp_palm_pose(palm2obj_nominal)
+        else:
+            grasp_p = np.asarray(HAND_GUN_POSITION) - HAND_GUN_R @ invert(palm2obj_nominal)[:3, 3]
+            grasp_R = HAND_GUN_R @ invert(palm2obj_nominal)[:3, :3]
+        mapper = CartesianMapper(config.mapping)
+        W = config.mapping.axis_matrix_world
+        uv_base = np.stack([arm.target.u, arm.target.v], axis=1)  # base = world on the arm side
+        aim_to_hand = W.T @ uv_base / config.mapping.scale
+        scene = GestureScene(HAND_REST_POSITION if engine_grasp else grasp_p,
+                             HAND_REST_ROTATION if engine_grasp else grasp_R,
+                             grasp_p, grasp_R, aim_to_hand, config.perception_floor_m)
+        op.begin(scene, 0.0, holding=not engine_grasp)
+        trig = TriggerDetector(model)
+        seen = _Seen(config.visual_delay_s)
+        delay = _Delay(config.gesture_latency_s)
+        held = False
+        grasp_s = None
+        t0 = arm.sim.time_s
+        k = 0
+        while True:
+            t = k * dt
+            if held:
+                seen.push(t, arm.aim_error())
+            hf = op.tick(t, seen.at(t) if held else None, held)
+            frame = Frame(timestamp=t, frame_id=k, hands=(hf,))
+            now_held = hand.step(frame) if engine_grasp else True
+            if now_held and not held:
+                p2o = hand.palm2obj() if engine_grasp else palm2obj_nominal
+                arm.mount(p2o, offset)
+                mapper.engage(hf.palm_position, arm.chain.fk(arm.q_cmd))
+                delay = _Delay(config.gesture_latency_s)
+                seen = _Seen(config.visual_delay_s)
+                seen.push(t, arm.aim_error())
+                grasp_s = t
+            elif held and not now_held:
+                mapper.disengage()
+            held = now_held
+            fired = trig.update(hf)
+            if held:
+                res = mapper.update(hf.palm_position, hf.palm2world)
+                delay.push(t, res.target, fired)
+            T, fire = delay.pop(t)
+            if T is not None:
+                arm.track(T)
+            if fire:
+                shot = _fire(arm)
+                moves = sum(1 for _, s in op.log if s == "move")
+                arm.flange2obj = None
+                return _result(t, shot, grasp_s, moves, offset)
+            k += 1
+            arm.sim.step(_substeps(arm.sim, t0 + k * dt))
+            if k * dt > config.max_operation_s:
+                arm.flange2obj = None
+                return _result(k * dt, None, grasp_s, 0, offset)
+    finally:
+        if hand is not None:
+            hand.close()
+
+
+# --- the benchmark -------------------------------------------------------------------------------------------------
+def bench_shoot(shots: int = 10, seed: int = 1) -> dict:
+    """A 10-shot trial per mode, headless: simulated time / wall time.
+
+    Returns ``{"shoot_realtime_factor": float (both modes together), "shoot_realtime_factor_gesture",
+    "shoot_realtime_factor_handle", "shoot_sim_s", "shoot_wall_s"}``.
+    """
+    cfg = ShootingConfig(subjects=1, shots=shots, seed=seed)
+    out = {}
+    sim_total = wall_total = 0.0
+    for mode in MODES:
+        t0 = time.perf_counter()
+        r = run_trial(cfg, 0, mode)
+        wall = time.perf_counter() - t0
+        out[f"shoot_realtime_factor_{mode}"] = r["sim_time_s"] / wall
+        sim_total += r["sim_time_s"]
+        wall_total += wall
+    out["shoot_realtime_factor"] = sim_total / wall_total
+    out["shoot_sim_s"] = sim_total
+    out["shoot_wall_s"] = wall_total
+    return out
+
+
+__all__ = ["ShootingConfig", "ArmScene", "HandScene", "TriggerDetector", "run_trial", "start_offsets",
+           "trial_rng", "nominal_palm2obj", "bench_shoot", "MODES"]

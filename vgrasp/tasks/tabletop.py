@@ -1,0 +1,771 @@
+"""Seed 000's tabletop pick-and-place (§IV): a PR2 gripper moves a pepper shaker onto a tray.
+
+Scene (:class:`TabletopScene`): a static table, a pepper shaker (a primitive cylinder; the object
+library has no ``pepper_shaker`` spec yet), a tray (thin floor with low rims) and PyBullet's
+``pr2_gripper.urdf``: the free-floating gripper base is held by a fixed constraint with bounded force
+(:data:`TabletopConfig.gripper_max_force_n`), the two finger joints by bounded position motors at the
+URDF's velocity limit. Grasping is physical: the shaker is held by friction only.
+
+The gripper executes Table II step sequences (:func:`vgrasp.gestures.actions.action_steps`) as
+Cartesian moves of its tool centre point with minimum-jerk interpolation at ``gripper_speed_m_s``.
+
+Three control modes (seed 000 §III-A) drive it from a simulated operator
+(:mod:`vgrasp.operators.tabletop_operator`) through the real recogniser (Algorithm 1 + Table II):
+
+* **demonstration** — the operator takes each key pose and presses a command; the next Algorithm 1
+  window (10 Hz × 20) is recorded. A record showing the wrong gesture marker is repeated. The action
+  array is generated from the records, reviewed (a wrong array means a new demonstration) and then
+  executed.
+* **teleoperation** — recognition runs continuously at 20 Hz (1-s windows, seed 000: "recognition
+  frequency 20Hz ... action frequency ... 1Hz"); every generated action is executed at once.
+* **semi-teleoperation** — the same recognition; the gripper follows *locate* actions at once, every
+  other action waits for the operator's execute command, which is given only for the intended action.
+
+Per trial: time (s, from the operator's first movement to the end of the release or the operator
+giving up), grasping error (signed mm: the shaker's shift along the gripper's closing axis during the
+close, measured in physics), success (the shaker rests on the tray), failure cause.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pybullet
+
+from ..gestures.actions import (DEFAULT_RECOGNITION, Action, RecognitionConfig, StableWindow, generate_actions,
+                                resample, stable_windows)
+from ..gestures.poses import classify
+from ..hand import default_hand
+from ..operators.scripted import min_jerk
+from ..operators.tabletop_operator import HandStream, MotionTiming, OperatorNoise
+from ..sim.world import Sim, SimConfig
+from ..units import mat_to_quat, quat_to_mat
+
+MODES: tuple[str, ...] = ("demonstration", "teleoperation", "semi-teleoperation")
+CAUSES: tuple[str, ...] = ("misrecognition", "trajectory")
+
+#: Gripper orientation (columns = gripper x (pointing), y (closing axis), z in world) per gripper pose.
+#: The PR2 gripper points along its +x, its jaws close along its y. PR / RG: approach moving right;
+#: PL / LG: moving left; PF / PB / HG (Table II's top grasp "PF → move down → HG"): pointing down;
+#: PH: pointing forward, jaws closing horizontally; HpP / HP: pointing forward, jaws closing vertically.
+GRIPPER_POSES: dict[str, np.ndarray] = {
+    "PR": np.eye(3),
+    "PL": np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]]),
+    "PF": np.array([[0, 0, 1.0], [0, 1.0, 0], [-1.0, 0, 0]]),
+    "PH": np.array([[0, -1.0, 0], [1.0, 0, 0], [0, 0, 1.0]]),
+    "HpP": np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]]),
+}
+for _g, _a in (("RG", "PR"), ("LG", "PL"), ("PB", "PF"), ("HG", "PF"), ("HP", "HpP")):
+    GRIPPER_POSES[_g] = GRIPPER_POSES[_a]
+#: Table II's short moves in world axes (x right, y away from the operator, z up).
+DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "up": (0, 0, 1.0), "down": (0, 0, -1.0), "right": (1.0, 0, 0), "left": (-1.0, 0, 0),
+    "forward": (0, 1.0, 0), "backward": (0, -1.0, 0),
+}
+#: PR2 gripper finger joints in pr2_gripper.urdf (revolute, 0 = closed, 0.548 rad = fully open).
+FINGER_JOINTS = (0, 2)
+#: The URDF gives every link an inertia of 1 kg·m², which makes 0.1-kg fingers absurdly sluggish;
+#: replaced by this diagonal (a 0.1-kg, ~10-cm finger: m·L²/12 ≈ 1e-4 kg·m²).
+FINGER_INERTIA = (1e-4, 1e-4, 1e-4)
+BASE_INERTIA = (2e-3, 2e-3, 2e-3)  # 0.5-kg, 20-cm pole
+
+
+@dataclass(frozen=True)
+class TabletopConfig:
+    """Scene, gripper, mapping and timing of the tabletop task (TOML-loadable, SI units)."""
+
+    # -- scene (seed 000 Fig 4: a pepper shaker and a tray on a table) ----------------------------
+    table_top_z: float = 0.75  # a common table height (m)
+    table_half: tuple[float, float, float] = (0.45, 0.45, 0.02)
+    table_center_xy: tuple[float, float] = (0.0, 0.1)
+    table_friction: float = 0.5  # wood-like (judgement)
+    shaker_radius_m: float = 0.015  # ~3 cm diameter (brief)
+    shaker_height_m: float = 0.09  # ~9 cm (brief)
+    shaker_mass_kg: float = 0.08  # a small glass shaker (judgement)
+    shaker_friction: float = 0.6  # pair coefficient with the gripper's 1.0 (SPEC §7: product rule)
+    shaker_xy: tuple[float, float] = (0.0, 0.0)  # "the initial positions have been marked in the table"
+    tray_xy: tuple[float, float] = (0.0, 0.25)
+    tray_half_xy: tuple[float, float] = (0.09, 0.09)
+    tray_floor_m: float = 0.006  # floor thickness
+    tray_rim_m: float = 0.015  # low rims (height above the floor)
+    tray_rim_thickness_m: float = 0.005
+    # -- gripper ----------------------------------------------------------------------------------
+    #: tool centre point in the gripper base frame (m): between the fingertip pads of pr2_gripper.urdf
+    #: (tips span x ≈ 0.27–0.32 m, jaw centre y ≈ +0.005 m at the opening used; measured on the URDF)
+    tcp_offset: tuple[float, float, float] = (0.295, 0.005, 0.0)
+    gripper_max_force_n: float = 60.0  # bounded base constraint (judgement: ~6× the gripper's weight)
+    finger_torque_nm: float = 0.6  # bounded finger motors: ~5 N at the 0.11-m fingertip (judgement)
+    finger_speed_rad_s: float = 0.5  # pr2_gripper.urdf joint velocity limit
+    open_rad: float = 0.5  # jaw opening used for "open": ~8 cm between the pads (URDF max 0.548)
+    close_timeout_s: float = 1.5  # a close ends when the fingers stop, at the latest after this
+    finger_stop_rad_s: float = 0.01  # "fingers stopped" speed
+    gripper_speed_m_s: float = 0.1  # mean TCP speed of a Cartesian move (judgement: a careful PR2 arm)
+    gripper_turn_rad_s: float = 1.0  # mean turn rate of a reorientation
+    gripper_min_move_s: float = 0.3
+    settle_s: float = 0.15  # after each move
+    approach_m: float = 0.06  # Table II's short moves (move right / left / forward / backward / down)
+    lift_m: float = 0.05  # Table II's "move up"
+    # -- mapping (seed 000 eq 1, with an identity rotation: frames are already in world axes) -----
+    map_scale: float = 1.0  # k of eq 1
+    leap_ref: tuple[float, float, float] = (0.0, 0.0, 0.20)  # palm 20 cm above the sensor ...
+    robot_ref: tuple[float, float, float] = (-0.15, 0.0, 0.95)  # ... maps to this TCP position (m): the rest pose, 15 cm left of and 11 cm above the shaker top
+    # -- operator ---------------------------------------------------------------------------------
+    side: str = "right"
+    #: the human's positioning error σ per axis (m) when the view is clear (demonstration: small
+    #: markers in rviz, seed 000 Fig 6a) ...
+    positioning_sigma_clear_m: float = 0.003
+    #: ... and when the gripper itself occludes the target (teleoperation, semi-teleoperation, Fig 6b).
+    #: Both are judgements (a few mm of visually guided positioning through a 2-D screen view).
+    positioning_sigma_occluded_m: float = 0.006
+    reaction_s: float = 0.3  # seeing an event and acting on it (simple reaction time ~0.2–0.3 s)
+    command_s: float = 0.5  # sending a manual command (reach the key and press)
+    settle_hand_s: float = 0.3  # the operator steadies the hand before a command
+    review_s_per_action: float = 1.0  # demonstration: reading one entry of the action array
+    max_records: int = 3  # demonstration: attempts per key pose
+    max_demonstrations: int = 2
+    max_wait_s: float = 6.0  # tele/semi: give up waiting for an intended action after this
+    max_retries: int = 2  # tele/semi: re-performing a gesture that was not recognised
+    end_settle_s: float = 1.0  # physics time after the last action before success is judged
+    # -- recognition --------------------------------------------------------------------------------
+    demo_rate_hz: float = 10.0  # seed 000 §II-B
+    tele_rate_hz: float = 20.0  # seed 000 §III-A teleoperation: 20 Hz recognition, 1 action/s
+
+    def __post_init__(self):
+        pos = ("shaker_radius_m", "shaker_height_m", "shaker_mass_kg", "gripper_max_force_n", "finger_torque_nm",
+               "finger_speed_rad_s", "open_rad", "close_timeout_s", "gripper_speed_m_s", "gripper_turn_rad_s",
+               "gripper_min_move_s", "approach_m", "lift_m", "map_scale", "demo_rate_hz", "tele_rate_hz",
+               "max_wait_s", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m")
+        for name in pos:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in ("positioning_sigma_clear_m", "positioning_sigma_occluded_m", "reaction_s", "command_s",
+                     "settle_hand_s", "review_s_per_action", "settle_s", "end_settle_s", "finger_stop_rad_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        if not self.open_rad <= 0.548:
+            raise ValueError(f"open_rad must be <= 0.548 (the URDF limit), got {self.open_rad}")
+        if self.side not in ("right", "left"):
+            raise ValueError(f"side must be 'right' or 'left', got {self.side!r}")
+        for name in ("max_records", "max_demonstrations"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        if not (isinstance(self.max_retries, int) and self.max_retries >= 0):
+            raise ValueError(f"max_retries must be an integer >= 0, got {self.max_retries!r}")
+        for name, n in (("table_half", 3), ("table_center_xy", 2), ("shaker_xy", 2), ("tray_xy", 2),
+                        ("tray_half_xy", 2), ("tcp_offset", 3), ("leap_ref", 3), ("robot_ref", 3)):
+            v = getattr(self, name)
+            if len(v) != n or not all(math.isfinite(float(x)) for x in v):
+                raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "TabletopConfig":
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown TabletopConfig keys {sorted(unknown)} in {path}")
+        return cls(**data)
+
+    # derived positions ------------------------------------------------------------------------------
+    def shaker_center(self) -> np.ndarray:
+        return np.array([*self.shaker_xy, self.table_top_z + self.shaker_height_m / 2])
+
+    def tray_release_tcp(self) -> np.ndarray:
+        """Where the operator wants the TCP to release: the shaker's centre 1 cm above the tray floor."""
+        return np.array([*self.tray_xy, self.table_top_z + self.tray_floor_m + self.shaker_height_m / 2 + 0.01])
+
+    def to_robot(self, palm) -> np.ndarray:
+        """Eq 1 mapping: palm position (device space, world axes, m) → TCP target (m)."""
+        return np.asarray(self.robot_ref) + self.map_scale * (np.asarray(palm, dtype=float) - self.leap_ref)
+
+    def to_hand(self, tcp) -> np.ndarray:
+        """Inverse of :meth:`to_robot`."""
+        return np.asarray(self.leap_ref) + (np.asarray(tcp, dtype=float) - self.robot_ref) / self.map_scale
+
+
+DEFAULT_TABLETOP = TabletopConfig()
+
+
+# ---------------------------------------------------------------------------------------------------
+# physics
+# ---------------------------------------------------------------------------------------------------
+class TabletopScene:
+    """The table, shaker, tray and PR2 gripper in a :class:`Sim` (all PyBullet calls via ``sim.client``)."""
+
+    def __init__(self, sim: Sim, config: TabletopConfig = DEFAULT_TABLETOP, home_tcp=None, home_pose: str = "PR"):
+        self.sim, self.cfg = sim, config
+        c = sim.client
+        cz = config.table_top_z - config.table_half[2]
+        self.ground = sim.add_ground()
+        self.table = sim.add_box(config.table_half, (*config.table_center_xy, cz), rgba=(0.6, 0.45, 0.3, 1),
+                                 friction=config.table_friction)
+        self.tray = self._tray()
+        col = c.createCollisionShape(pybullet.GEOM_CYLINDER, radius=config.shaker_radius_m,
+                                     height=config.shaker_height_m)
+        vis = c.createVisualShape(pybullet.GEOM_CYLINDER, radius=config.shaker_radius_m,
+                                  length=config.shaker_height_m, rgbaColor=[0.9, 0.9, 0.95, 1])
+        self.shaker = c.createMultiBody(config.shaker_mass_kg, col, vis, basePosition=config.shaker_center().tolist())
+        c.changeDynamics(self.shaker, -1, lateralFriction=config.shaker_friction, spinningFriction=0.001,
+                         rollingFriction=0.0001)
+        self.pose = home_pose
+        self.tcp = np.asarray(home_tcp if home_tcp is not None else config.to_robot(config.leap_ref), dtype=float)
+        base, orn = self._base_pose(self.tcp, GRIPPER_POSES[home_pose])
+        self.gripper = c.loadURDF("pr2_gripper.urdf", base, orn)
+        c.changeDynamics(self.gripper, -1, localInertiaDiagonal=BASE_INERTIA)
+        for j in range(c.getNumJoints(self.gripper)):
+            c.changeDynamics(self.gripper, j, localInertiaDiagonal=FINGER_INERTIA)
+        for j in FINGER_JOINTS:
+            c.resetJointState(self.gripper, j, config.open_rad)
+        self.aperture = config.open_rad
+        self._drive_fingers(config.open_rad)
+        self.cid = c.createConstraint(self.gripper, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0], base, [0, 0, 0, 1], orn)
+        c.changeConstraint(self.cid, base, orn, maxForce=config.gripper_max_force_n)
+        self.time_s = 0.0
+        sim.step(int(round(0.2 / sim.config.timestep_s)))  # let the shaker settle on the table
+
+    def _tray(self) -> int:
+        cfg, c = self.cfg, self.sim.client
+        hx, hy = cfg.tray_half_xy
+        t, fl, rim = cfg.tray_rim_thickness_m, cfg.tray_floor_m, cfg.tray_rim_m
+        parts = [((hx, hy, fl / 2), (0, 0, fl / 2))]
+        rz = fl + rim / 2
+        parts += [((hx, t / 2, rim / 2), (0, s * (hy - t / 2), rz)) for s in (-1, 1)]
+        parts += [((t / 2, hy, rim / 2), (s * (hx - t / 2), 0, rz)) for s in (-1, 1)]
+        col = c.createCollisionShapeArray([pybullet.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
+                                          collisionFramePositions=[p[1] for p in parts])
+        vis = c.createVisualShapeArray([pybullet.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
+                                       visualFramePositions=[p[1] for p in parts])
+        body = c.createMultiBody(0.0, col, vis, basePosition=[*cfg.tray_xy, cfg.table_top_z])
+        c.changeDynamics(body, -1, lateralFriction=cfg.table_friction)
+        return body
+
+    # -- low level -----------------------------------------------------------------------------------
+    def _base_pose(self, tcp, rot) -> tuple[list[float], list[float]]:
+        base = np.asarray(tcp) - rot @ np.asarray(self.cfg.tcp_offset)
+        return base.tolist(), mat_to_quat(rot).tolist()
+
+    def _drive_fingers(self, target: float) -> None:
+        c = self.sim.client
+        for j in FINGER_JOINTS:
+            c.setJointMotorControl2(self.gripper, j, pybullet.POSITION_CONTROL, targetPosition=target,
+                                    force=self.cfg.finger_torque_nm, maxVelocity=self.cfg.finger_speed_rad_s)
+
+    def _set_target(self, tcp, rot) -> None:
+        base, orn = self._base_pose(tcp, rot)
+        self.sim.client.changeConstraint(self.cid, base, orn, maxForce=self.cfg.gripper_max_force_n)
+
+    def _steps(self, seconds: float) -> int:
+        return max(1, int(math.ceil(seconds / self.sim.config.timestep_s)))
+
+    def _run(self, seconds: float) -> float:
+        n = self._steps(seconds)
+        self.sim.step(n)
+        dt = n * self.sim.config.timestep_s
+        self.time_s += dt
+        return dt
+
+    # -- gripper primitives (each returns its simulated duration, s) ----------------------------------
+    def move_to(self, tcp, pose: str | None = None) -> float:
+        """Min-jerk Cartesian move of the TCP to ``tcp`` (3,) m, reorienting to ``pose`` (slerp)."""
+        cfg = self.cfg
+        tcp = np.asarray(tcp, dtype=float)
+        pose = pose or self.pose
+        r0, r1 = GRIPPER_POSES[self.pose], GRIPPER_POSES[pose]
+        q0, q1 = mat_to_quat(r0), mat_to_quat(r1)
+        dot = float(np.dot(q0, q1))
+        if dot < 0:
+            q1, dot = -q1, -dot
+        angle = 2.0 * math.acos(min(1.0, dot))
+        dist = float(np.linalg.norm(tcp - self.tcp))
+        dur = max(cfg.gripper_min_move_s, dist / cfg.gripper_speed_m_s, angle / cfg.gripper_turn_rad_s)
+        n = self._steps(dur)
+        p0 = self.tcp.copy()
+        for i in range(1, n + 1):
+            s = float(min_jerk(i / n))
+            q = _nlerp_slerp(q0, q1, s, angle)
+            self._set_target(p0 + (tcp - p0) * s, quat_to_mat(q))
+            self.sim.step(1)
+        self.time_s += n * self.sim.config.timestep_s
+        self.tcp, self.pose = tcp, pose
+        return n * self.sim.config.timestep_s + self._run(cfg.settle_s)
+
+    def move(self, direction: str, distance: float) -> float:
+        return self.move_to(self.tcp + distance * np.asarray(DIRECTIONS[direction]), self.pose)
+
+    def _fingers(self, target: float) -> float:
+        cfg, c = self.cfg, self.sim.client
+        self._drive_fingers(target)
+        t, dt = 0.0, self.sim.config.timestep_s
+        min_t = 0.1
+        while t < cfg.close_timeout_s:
+            self.sim.step(1)
+            t += dt
+            vel = max(abs(c.getJointState(self.gripper, j)[1]) for j in FINGER_JOINTS)
+            if t > min_t and vel < cfg.finger_stop_rad_s:
+                break
+        self.time_s += t
+        self.aperture = target
+        return t
+
+    def open(self) -> float:
+        return self._fingers(self.cfg.open_rad)
+
+    def close(self) -> tuple[float, float]:
+        """Close the jaws; returns (duration s, the shaker's signed shift along the closing axis, mm)."""
+        c = self.sim.client
+        before = np.asarray(c.getBasePositionAndOrientation(self.shaker)[0])
+        dur = self._fingers(0.0)
+        after = np.asarray(c.getBasePositionAndOrientation(self.shaker)[0])
+        axis = GRIPPER_POSES[self.pose][:, 1]
+        return dur, float((after - before) @ axis) / 1e-3
+
+    # -- state -----------------------------------------------------------------------------------------
+    def shaker_position(self) -> np.ndarray:
+        return np.asarray(self.sim.client.getBasePositionAndOrientation(self.shaker)[0])
+
+    def shaker_on_tray(self) -> bool:
+        """The shaker touches the tray, lies within its footprint, and the gripper no longer touches it."""
+        c, cfg = self.sim.client, self.cfg
+        p = self.shaker_position()
+        inside = all(abs(p[i] - cfg.tray_xy[i]) < cfg.tray_half_xy[i] for i in range(2))
+        on_tray = len(c.getContactPoints(self.shaker, self.tray)) > 0
+        held = len(c.getContactPoints(self.shaker, self.gripper)) > 0
+        return bool(inside and on_tray and not held)
+
+    def shaker_held(self) -> bool:
+        c = self.sim.client
+        links = {pt[3] for pt in c.getContactPoints(self.gripper, self.shaker)}  # gripper link indices
+        return len(links) >= 2 and not c.getContactPoints(self.shaker, self.table)
+
+
+def _nlerp_slerp(q0: np.ndarray, q1: np.ndarray, s: float, angle: float) -> np.ndarray:
+    if angle < 1e-9:
+        return q1
+    half = angle / 2.0
+    a = math.sin((1 - s) * half) / math.sin(half)
+    b = math.sin(s * half) / math.sin(half)
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q)
+
+
+@dataclass
+class Execution:
+    """What executing actions did: per action (name, start s, duration s) and the grasp measurement."""
+
+    log: list[dict] = field(default_factory=list)
+    grasp_error_mm: float | None = None
+    grasped: bool = False
+
+
+def execute_action(scene: TabletopScene, action: Action, record: Execution) -> float:
+    """Run one Table II action's steps on the gripper; returns its simulated duration (s)."""
+    cfg = scene.cfg
+    total = 0.0
+    closed_here = False
+    for step in action.steps:
+        if step.kind == "move_to":
+            palm = action.previous_position if step.target == "previous" else action.current_position
+            if palm is None:
+                continue
+            total += scene.move_to(cfg.to_robot(palm), step.pose)
+        elif step.kind == "open":
+            total += scene.open()
+        elif step.kind == "close":
+            dur, shift = scene.close()
+            total += dur
+            if record.grasp_error_mm is None:  # the first grasp of the trial is the measured one
+                record.grasp_error_mm = shift
+                closed_here = True
+        elif step.kind == "move":
+            dist = cfg.lift_m if step.direction == "up" else cfg.approach_m
+            total += scene.move(step.direction, dist)
+        else:  # pragma: no cover - action_steps only produces the kinds above
+            raise ValueError(f"unknown step kind {step.kind!r}")
+    if closed_here:  # after the grasp action's lift: does the gripper hold the shaker off the table?
+        record.grasped = scene.shaker_held()
+    return total
+
+
+# ---------------------------------------------------------------------------------------------------
+# the operator's script and the recogniser
+# ---------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class KeyPose:
+    """One key pose of the task: the intended gesture, the intended TCP (m), the action it should cause.
+
+    ``new_place`` False means the pose is taken where the hand already is (a gesture change in place).
+    """
+
+    gesture: str
+    tcp: tuple[float, float, float]
+    expect: str | None
+    new_place: bool = True
+
+
+def task_script(cfg: TabletopConfig) -> tuple[KeyPose, ...]:
+    """The right-side grasp of seed 000's scenario (Table IV's gestures PR / RG with PH at rest).
+
+    PH at rest → PR beside the shaker (``locate``) → RG in place (``grasp-right``: the gripper moves right by
+    ``approach_m``, closes, lifts) → RG over the tray (no action; the window position is where the
+    release will happen) → PR in place (``release-right``).
+    """
+    pre = cfg.shaker_center() - cfg.approach_m * np.asarray(DIRECTIONS["right"])
+    tray = cfg.tray_release_tcp()
+    return (
+        KeyPose("PR", tuple(pre), "locate"),
+        KeyPose("RG", tuple(pre), "grasp-right", new_place=False),
+        KeyPose("RG", tuple(tray), None),
+        KeyPose("PR", tuple(tray), "release-right", new_place=False),
+    )
+
+
+def intended_actions(script: Sequence[KeyPose]) -> tuple[str, ...]:
+    return tuple(k.expect for k in script if k.expect is not None)
+
+
+class LiveRecogniser:
+    """Algorithm 1 + Table II run causally over a growing frame stream (labels cached per frame)."""
+
+    def __init__(self, stream: HandStream, config: RecognitionConfig):
+        self.stream, self.config = stream, config
+        self.labels: list[str] = []
+        self.n_windows = 0
+        self.n_actions = 0
+        self.windows: list[StableWindow] = []
+
+    def _label_new(self) -> None:
+        frames = self.stream.frames
+        for f in frames[len(self.labels):]:
+            self.labels.append(classify(f.hand(self.stream.model.side)))
+
+    def poll(self) -> list[Action]:
+        """New actions since the last poll (their ``t`` is stream time, s)."""
+        self._label_new()
+        frames = self.stream.frames
+        if not frames:
+            return []
+        span = frames[-1].timestamp - frames[0].timestamp
+        complete = int((span * self.config.rate_hz + 1e-9) + 1) // self.config.window
+        if complete <= self.n_windows:
+            return []
+        times = [f.timestamp for f in frames]
+        pos = [tuple(f.hands[0].palm_position) for f in frames]
+        self.windows = stable_windows(resample(times, self.labels, pos, self.config.rate_hz), self.config)
+        self.n_windows = len(self.windows)
+        acts = generate_actions(self.windows, self.config)
+        new = acts[self.n_actions:]
+        self.n_actions = len(acts)
+        return [replace(a, t=a.t + frames[0].timestamp) for a in new]
+
+
+def record_window(stream: HandStream, config: RecognitionConfig) -> StableWindow:
+    """Demonstration: hold for one Algorithm 1 window after a command; the window it yields."""
+    frames = stream.hold(config.window / config.rate_hz + 1.0 / stream.noise.rate_hz)
+    side = stream.model.side
+    labels = [classify(f.hand(side)) for f in frames]
+    times = [f.timestamp for f in frames]
+    pos = [tuple(f.hands[0].palm_position) for f in frames]
+    return stable_windows(resample(times, labels, pos, config.rate_hz), config)[0]
+
+
+# ---------------------------------------------------------------------------------------------------
+# trials
+# ---------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrialResult:
+    """One trial. ``t`` s, ``e`` signed mm (0.0 when nothing was grasped; see ``grasped``), ``s`` 0/1."""
+
+    mode: str
+    trial: int
+    seed: int
+    t: float
+    e: float
+    s: int
+    cause: str | None
+    grasped: bool
+    actions: tuple[str, ...]
+    undesired: tuple[str, ...]
+    operator_s: float
+    robot_s: float
+    records: int  # demonstration: windows recorded; tele/semi: windows recognised
+    pairs: tuple[tuple[str, str], ...] = field(repr=False, default=())
+
+    def row(self) -> dict:
+        d = asdict(self)
+        d.pop("pairs")
+        d["actions"] = " ".join(self.actions)
+        d["undesired"] = " ".join(self.undesired)
+        d["cause"] = self.cause or ""
+        return d
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    mode: str
+    trial: int
+    seed: int
+    config: TabletopConfig = DEFAULT_TABLETOP
+    noise: OperatorNoise = OperatorNoise()
+    timing: MotionTiming = MotionTiming()
+    script: tuple[KeyPose, ...] | None = None  # None = task_script(config)
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+
+
+class _Trial:
+    """Shared state of one trial run."""
+
+    def __init__(self, spec: TrialSpec, sim: Sim):
+        self.spec, self.cfg = spec, spec.config
+        self.rng = np.random.default_rng(spec.seed)
+        self.model = default_hand(self.cfg.side)
+        self.script = spec.script if spec.script is not None else task_script(self.cfg)
+        rest_tcp = self.cfg.to_robot(self.cfg.leap_ref)
+        self.stream = HandStream(self.model, spec.noise, self.rng, self.cfg.to_hand(rest_tcp), "PH", spec.timing)
+        sim.reset()
+        self.scene = TabletopScene(sim, self.cfg, home_tcp=rest_tcp, home_pose="PH")
+        self.exe = Execution()
+        self.sigma = (self.cfg.positioning_sigma_clear_m if spec.mode == "demonstration"
+                      else self.cfg.positioning_sigma_occluded_m)
+        self.robot_free = 0.0
+        self.robot_s = 0.0
+        self.executed: list[str] = []
+        self.undesired: list[str] = []
+        self.start_t = 0.0
+
+    def take(self, key: KeyPose) -> None:
+        """Move the hand to a key pose (with the positioning error) and/or change gesture."""
+        if key.gesture != self.stream.gesture:  # shape first: a move to a new place corrects the drift
+            self.stream.change(key.gesture)
+        if key.new_place:
+            target = self.cfg.to_hand(key.tcp) + self.rng.normal(0.0, self.sigma, 3) / self.cfg.map_scale
+            self.stream.move_to(target)
+
+    def execute(self, action: Action, at: float) -> float:
+        """Run an action in physics starting at stream time ``at`` (queued behind the robot)."""
+        start = max(at, self.robot_free)
+        dur = execute_action(self.scene, action, self.exe)
+        self.robot_free = start + dur
+        self.robot_s += dur
+        self.executed.append(action.name)
+        self.exe.log.append({"action": action.name, "start": start, "duration": dur})
+        return self.robot_free
+
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        side = self.model.side
+        out = []
+        for f, tr in zip(self.stream.frames, self.stream.truth):
+            if tr is not None:
+                out.append((tr, classify(f.hand(side))))
+        return tuple(out)
+
+    def finish(self, end_t: float, records: int, recognition_failed: bool) -> TrialResult:
+        self.scene._run(self.cfg.end_settle_s)
+        ok = self.scene.shaker_on_tray()
+        if ok:
+            cause = None
+        elif recognition_failed or self.undesired:
+            cause = "misrecognition"
+        else:
+            cause = "trajectory"
+        e = self.exe.grasp_error_mm if self.exe.grasp_error_mm is not None else 0.0
+        return TrialResult(
+            mode=self.spec.mode, trial=self.spec.trial, seed=self.spec.seed, t=float(end_t - self.start_t),
+            e=float(e), s=int(ok), cause=cause, grasped=bool(self.exe.grasped), actions=tuple(self.executed),
+            undesired=tuple(self.undesired), operator_s=float(self.stream.t), robot_s=float(self.robot_s),
+            records=records, pairs=self.pairs(),
+        )
+
+
+def _expected_sequence(script) -> list[str]:
+    return [k.expect for k in script if k.expect is not None and k.expect != "locate"]
+
+
+def run_demonstration(tr: _Trial) -> TrialResult:
+    cfg, stream = tr.cfg, tr.stream
+    rc = RecognitionConfig(rate_hz=cfg.demo_rate_hz)
+    want = intended_actions(tr.script)
+    records_total = 0
+    tr.start_t = stream.t
+    actions: list[Action] = []
+    ok_array = False
+    for _demo in range(cfg.max_demonstrations):
+        records: list[StableWindow] = []
+        # the rest pose is recorded first: the first action (locate) needs a previous gesture
+        keys = (KeyPose("PH", tuple(cfg.to_robot(stream.position)), None, new_place=False),) + tuple(tr.script)
+        for key in keys:
+            tr.take(key)
+            stream.hold(cfg.settle_hand_s)
+            for _ in range(cfg.max_records):
+                stream.hold(cfg.command_s)
+                w = record_window(stream, rc)
+                records_total += 1
+                if w.gesture == key.gesture:  # the operator sees the right marker in rviz
+                    break
+            records.append(w)
+        actions = generate_actions(records, rc)
+        stream.hold(cfg.review_s_per_action * max(1, len(actions)) + cfg.command_s)
+        if tuple(a.name for a in actions) == want:
+            ok_array = True
+            break
+        # a wrong array: demonstrate again from the rest pose
+        stream.move_to(cfg.to_hand(cfg.to_robot(cfg.leap_ref)))
+        stream.change("PH")
+    if not ok_array:
+        return tr.finish(stream.t, records_total, recognition_failed=True)
+    t = stream.t
+    for a in actions:
+        t = tr.execute(a, t)
+    return tr.finish(t, records_total, recognition_failed=False)
+
+
+def _run_live(tr: _Trial, gated: bool) -> TrialResult:
+    """Teleoperation (``gated`` False) and semi-teleoperation (``gated`` True)."""
+    cfg, stream = tr.cfg, tr.stream
+    rec = LiveRecogniser(stream, RecognitionConfig(rate_hz=cfg.tele_rate_hz))
+    expected = _expected_sequence(tr.script)
+    done: list[str] = []
+    tr.start_t = stream.t
+    poll_s = 1.0 / cfg.tele_rate_hz
+    failed = False
+
+    current: list[KeyPose | None] = [None]  # the key pose the operator is performing
+
+    def handle(actions: list[Action]) -> None:
+        for a in actions:
+            if len(done) == len(expected):  # the task ended with the release: later actions are not run
+                return
+            key = current[0]
+            intended = key is not None and key.expect == a.name and a.name == expected[len(done)]
+            if a.name == "locate":
+                tr.execute(a, a.t)
+                continue
+            if gated:
+                if intended:  # the operator sees the intended action pending and commands it
+                    tr.execute(a, a.t + cfg.reaction_s + cfg.command_s)
+                    done.append(a.name)
+                continue  # a wrong pending action is discarded
+            tr.execute(a, a.t)
+            if intended:
+                done.append(a.name)
+            else:
+                tr.undesired.append(a.name)
+
+    def advance(frames_fn) -> None:
+        frames_fn()
+        handle(rec.poll())
+
+    # the rest pose first: one full window of PH so that the first key pose has a previous gesture
+    stream.hold(cfg.settle_hand_s + RecognitionConfig(rate_hz=cfg.tele_rate_hz).window / cfg.tele_rate_hz)
+    handle(rec.poll())
+    keys = list(tr.script)
+    k = 0
+    retries = 0
+    while k < len(keys):
+        key = keys[k]
+        current[0] = key
+        n_done = len(done)
+        advance(lambda: tr.take(key))
+        waited = 0.0
+        if key.expect is None or key.expect == "locate":
+            # hold long enough for two full windows at this pose (the operator cannot see a stable window)
+            need = 2 * rec.config.window / rec.config.rate_hz
+            while waited < need:
+                advance(lambda: stream.hold(poll_s))
+                waited += poll_s
+            if key.expect == "locate":  # ... and until the gripper got there
+                while stream.t < tr.robot_free + cfg.reaction_s:
+                    advance(lambda: stream.hold(poll_s))
+            k += 1
+            continue
+        while len(done) == n_done and waited < cfg.max_wait_s:
+            advance(lambda: stream.hold(poll_s))
+            waited += poll_s
+        if len(done) > n_done:
+            while stream.t < tr.robot_free + cfg.reaction_s:  # watch the robot finish
+                advance(lambda: stream.hold(poll_s))
+            k += 1
+            retries = 0
+            continue
+        if retries >= cfg.max_retries:
+            failed = True
+            break
+        retries += 1
+        prev_gesture = keys[k - 1].gesture if k > 0 else "PH"  # not recognised: previous gesture, then this one
+        advance(lambda: stream.change(prev_gesture))
+        hold = 2 * rec.config.window / rec.config.rate_hz
+        waited = 0.0
+        while waited < hold:
+            advance(lambda: stream.hold(poll_s))
+            waited += poll_s
+    end = max(tr.robot_free, stream.t if failed else tr.robot_free)
+    if not failed and len(done) < len(expected):
+        failed = True
+    return tr.finish(end, rec.n_windows, recognition_failed=failed)
+
+
+def run_trial(spec: TrialSpec, sim: Sim | None = None) -> TrialResult:
+    """Run one trial headless (a fresh DIRECT Sim unless one is given; it is reset first)."""
+    own = sim is None
+    sim = sim or Sim(SimConfig())
+    try:
+        tr = _Trial(spec, sim)
+        if spec.mode == "demonstration":
+            return run_demonstration(tr)
+        return _run_live(tr, gated=spec.mode == "semi-teleoperation")
+    finally:
+        if own:
+            sim.close()
+
+
+def trial_seed(run_seed: int, mode: str, trial: int) -> int:
+    """Per-trial seed derived from the run seed (independent streams per mode and trial)."""
+    ss = np.random.SeedSequence([int(run_seed), MODES.index(mode), int(trial)])
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def run_trials(modes: Sequence[str] = MODES, trials: int = 20, seed: int = 0,
+               config: TabletopConfig = DEFAULT_TABLETOP, noise: OperatorNoise = OperatorNoise(),
+               timing: MotionTiming = MotionTiming(),
+               progress: Callable[[int, int], None] | None = None) -> list[TrialResult]:
+    """All trials of the given modes, in order (one reused DIRECT Sim)."""
+    for m in modes:
+        if m not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {m!r}")
+    if not (isinstance(trials, int) and trials >= 1):
+        raise ValueError(f"trials must be a positive integer, got {trials!r}")
+    out = []
+    total = len(modes) * trials
+    with Sim(SimConfig()) as sim:
+        for m in modes:
+            for i in range(trials):
+                spec = TrialSpec(m, i, trial_seed(seed, m, i), config, noise, timing)
+                out.append(run_trial(spec, sim))
+                if progress:
+                    progress(len(out), total)
+    return out
+
+
+def summarise(results: Sequence[TrialResult]) -> dict[str, dict]:
+    """Per mode: n, mean t, mean e, mean |e|, success rate, causes (counts)."""
+    out: dict[str, dict] = {}
+    for m in dict.fromkeys(r.mode for r in results):
+        rs = [r for r in results if r.mode == m]
+        causes = {c: sum(r.cause == c for r in rs) for c in CAUSES}
+        out[m] = {
+            "n": len(rs), "t_mean": float(np.mean([r.t for r in rs])),
+            "e_mean": float(np.mean([r.e for r in rs])), "e_abs_mean": float(np.mean([abs(r.e) for r in rs])),
+            "success_rate": float(np.mean([r.s for r in rs])), "causes": causes,
+            "undesired_actions": int(sum(len(r.undesired) for r in rs)),
+        }
+    return out
