@@ -1,0 +1,37 @@
+"""``vgrasp demo``: the main job in one command — a scripted hand grasps, lifts and releases a ball."""
+from __future__ import annotations
+
+from ._common import print_json, progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="scripted hand grasps a ball over a table: physics, rules, events, a picture",
+        description="Run the demo headless: a scripted hand (generated in code) reaches over a table, "
+        "closes on a ball, the grasp engine attaches it when the rules hold, the hand lifts it and opens. "
+        "Prints a short report and writes a PNG of the grasp with its contact normals.",
+    )
+    p.add_argument("--out", default="vgrasp-demo", help="output folder (default: ./vgrasp-demo)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..demo import run_demo
+
+    with progress("demo", enabled=not args.json) as update:
+        r = run_demo(args.out, on_frame=update)
+    if args.json:
+        print_json(r)
+        return 0
+    print(f"vgrasp demo — {r['frames']} frames ({r['duration_s']} s of scripted hand motion), "
+          f"rules: Rule 2 pairing '{r['config']['pairing']}', θ = {r['config']['angle_deg']}°")
+    for e in r["events"]:
+        print(f"  t={e['t']:6.3f} s  {e['event']:14s} {e['reason']}")
+    print(f"attached: {'yes, with ' + ', '.join(r['attach_fingers']) if r['attached'] else 'no'}; "
+          f"ball lifted {r['lift_mm']} mm")
+    print(f"physics hand tracking error: median {r['tracking_error_mm']['median']} mm, "
+          f"p95 {r['tracking_error_mm']['p95']} mm; {r['realtime_factor']}× real time")
+    print(f"picture: {r['picture']}")
+    return 0

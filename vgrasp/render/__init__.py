@@ -1,0 +1,1 @@
+"""Pictures and video of runs (headless TinyRenderer; overlays with OpenCV)."""
