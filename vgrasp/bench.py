@@ -146,10 +146,42 @@ def bench_frame() -> dict:
     }
 
 
+def _parts() -> list[tuple[str, Callable[[], dict], dict]]:
+    """(name, bench function, key renames) of every component benchmark, imported lazily."""
+    from .arm import bench_arm
+    from .filters import bench_filters
+    from .rules import bench_rules, bench_settings_verdicts
+
+    parts = [
+        ("grasp rules", bench_rules, {}),
+        ("many-settings verdicts", bench_settings_verdicts, {}),
+        ("filters", bench_filters, {"ratio": "filter_ratio", "parse_us": "filter_bench_parse_us"}),
+        ("arm kinematics", bench_arm, {}),
+    ]
+    for module, func in (("vgrasp.geometry.bench", "bench_geometry"), ("vgrasp.tasks.shooting", "bench_shoot"),
+                         ("vgrasp.render.stereo", "bench_stereo")):
+        try:
+            mod = __import__(module, fromlist=[func])
+        except ImportError:
+            continue
+        if hasattr(mod, func):
+            parts.append((module.rsplit(".", 1)[-1], getattr(mod, func), {}))
+    return parts
+
+
 def run_all(progress: Callable[[str], None] | None = None) -> dict:
-    """Every benchmark; one flat dict of the JSON keys the issues name, plus details."""
+    """Every benchmark; one flat dict of the JSON keys the issues name, plus details.
+
+    The frame pipeline's keys (``frame_us``, ``raw_step_us``, ``ratio``, ``realtime_factor``) come
+    first; each component adds its own keys (renamed where two would collide).
+    """
     out: dict = {}
     if progress:
         progress("frame pipeline")
     out.update(bench_frame())
+    for name, func, renames in _parts():
+        if progress:
+            progress(name)
+        for k, v in func().items():
+            out[renames.get(k, k)] = round(v, 4) if isinstance(v, float) else v
     return out
