@@ -137,6 +137,12 @@ class HandFrame:
     palm_quat: np.ndarray = field(init=False, repr=False)  #: palm2world as a quaternion (x, y, z, w)
 
     def __post_init__(self):
+        self._validate(arrays_checked=False)
+
+    def _validate(self, arrays_checked: bool) -> None:
+        """Check and normalise every field. ``arrays_checked``: the five main arrays are already
+        fresh, read-only, finite float arrays of the right shapes (:meth:`from_leap` checks them
+        in one go), so only the unit vectors still need their length checks."""
         if self.side not in SIDES:
             raise FrameError("bad_side", f"hand side must be 'right' or 'left', got {self.side!r:.40}")
         try:
@@ -145,11 +151,12 @@ class HandFrame:
             raise FrameError("bad_shape", f"hand id must be an integer, got {self.hand_id!r:.40}") from exc
         set_ = object.__setattr__
         set_(self, "hand_id", hid)
-        set_(self, "palm_position", _array("palm_position", self.palm_position, (3,)))
+        if not arrays_checked:
+            set_(self, "palm_position", _array("palm_position", self.palm_position, (3,)))
+            set_(self, "palm_velocity", _array("palm_velocity", self.palm_velocity, (3,)))
+            set_(self, "joints", _array("joints", self.joints, (5, 4, 3)))
         set_(self, "palm_normal", _unit("palm_normal", self.palm_normal))
         set_(self, "palm_direction", _unit("palm_direction", self.palm_direction))
-        set_(self, "palm_velocity", _array("palm_velocity", self.palm_velocity, (3,)))
-        set_(self, "joints", _array("joints", self.joints, (5, 4, 3)))
         if self.carp is not None:
             set_(self, "carp", _array("carp", self.carp, (5, 3)))
         if self.bases is not None:
@@ -213,26 +220,26 @@ class HandFrame:
             ):
                 _raw(name, value, shape)
             raise FrameError("bad_shape", "hand fields have the wrong shape")  # pragma: no cover
+        if not np.isfinite(rows).all():
+            bad = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
+            name = ("palm_position", "palm_normal", "palm_direction", "palm_velocity")[bad] if bad < 4 else "joints"
+            raise FrameError("non_finite", f"{name} has non-finite values")
         w = rows @ LEAP2WORLD_ROT.T
         w[[0, 3]] *= MM
         w[4:] *= MM
+        w.setflags(write=False)
         carp = None if carp_mm is None else leap_point_to_world(_raw("carp", carp_mm, (5, 3)))
         b = None if bases is None else leap_vector_to_world(_raw("bases", bases, (5, 4, 3, 3)))
-        return cls(
-            side=side,
-            hand_id=hand_id,
-            palm_position=w[0],
-            palm_normal=w[1],
-            palm_direction=w[2],
-            palm_velocity=w[3],
-            joints=w[4:].reshape(5, 4, 3),
-            carp=carp,
-            bases=b,
-            grab_strength=grab_strength,
-            pinch_strength=pinch_strength,
-            extended=extended,
-            confidence=confidence,
-        )
+        # build without __init__: the stacked array was checked above, so _validate skips the five
+        # main arrays' per-field checks (the rest — units, strengths, flags, side, id — it does)
+        self = object.__new__(cls)
+        for name, value in (("side", side), ("hand_id", hand_id), ("palm_position", w[0]), ("palm_normal", w[1]),
+                            ("palm_direction", w[2]), ("palm_velocity", w[3]), ("joints", w[4:].reshape(5, 4, 3)),
+                            ("carp", carp), ("bases", b), ("grab_strength", grab_strength),
+                            ("pinch_strength", pinch_strength), ("extended", extended), ("confidence", confidence)):
+            object.__setattr__(self, name, value)
+        self._validate(arrays_checked=True)
+        return self
 
     @property
     def tips(self) -> np.ndarray:

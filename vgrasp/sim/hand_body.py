@@ -30,6 +30,8 @@ SPEED_CAP_FRACTION = 0.95
 #: Upper bound of any hand point's distance from the palm centre or from a finger joint (m): a
 #: fingertip is at most ~0.2 m from the palm centre of an adult hand.
 FINGER_REACH_M = 0.2
+#: Joint states are read on every JOINT_CHECK_EVERY-th health check (the base on every one).
+JOINT_CHECK_EVERY = 4
 
 #: Reasons :meth:`HandBody.check` reports.
 FAULTS = ("non_finite", "speed_cap", "far_from_target")
@@ -126,6 +128,8 @@ class HandBody:
         self.constraint = c.createConstraint(self.body, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
                                              list(palm_position), childFrameOrientation=orn.tolist())
         self.faults = {k: 0 for k in FAULTS}
+        self._checks = 0
+        self._rates = [0.0] * self.n_joints
         self._forces = [self.config.finger_max_torque_nm] * self.n_joints
         self._kp = [self.config.finger_position_gain] * self.n_joints
         self._kd = [self.config.finger_velocity_gain] * self.n_joints
@@ -186,13 +190,20 @@ class HandBody:
     # -- health ----------------------------------------------------------------------------------
     def check(self) -> str | None:
         """After a step: the first fault found (one of :data:`FAULTS`) or ``None``."""
-        # plain float checks: this runs after every frame's physics
+        # plain float checks: this runs after every frame's physics. The joints are read every
+        # JOINT_CHECK_EVERY calls only: a fault in a joint reaches the base within ~10 steps
+        # (SPEC §7), i.e. within the frames in between, and the base is checked every time.
         c = self.sim.client
         p, _ = c.getBasePositionAndOrientation(self.body)
         v, w = c.getBaseVelocity(self.body)
-        states = c.getJointStates(self.body, self.joints)
-        rates = [s[1] for s in states]
-        if not all(map(isfinite, (*p, *v, *w, *(s[0] for s in states), *rates))):
+        self._checks += 1
+        rates = self._rates
+        if self._checks % JOINT_CHECK_EVERY == 0:
+            states = c.getJointStates(self.body, self.joints)
+            rates = self._rates = [s[1] for s in states]
+            if not all(map(isfinite, (*(s[0] for s in states), *rates))):
+                return "non_finite"
+        if not all(map(isfinite, (*p, *v, *w))):
             return "non_finite"
         # the fastest point of the hand: palm speed + spin and joint rates times a finger's reach
         speed = hypot(*v) + (hypot(*w) + max(map(abs, rates))) * FINGER_REACH_M
@@ -206,4 +217,5 @@ class HandBody:
     def recover(self, reason: str) -> None:
         """Count a fault and reset the hand to its current tracked target."""
         self.faults[reason] = self.faults.get(reason, 0) + 1
+        self._rates = [0.0] * self.n_joints
         self.reset_to(self.target_position, quat_to_mat(self.target_orientation), self.target_angles)
