@@ -142,3 +142,20 @@ def test_urdf_structure(shipped):
         assert float(lim.get("lower")) == pytest.approx(lo) and float(lim.get("upper")) == pytest.approx(hi)
     lb = link_bones()
     assert lb[-1] == ("palm", None) and lb[3] == ("thumb", "distal") and lb[4] == ("index", None)
+
+
+def test_calibrate_cli_writes_loadable_models(tmp_path, capsys):
+    import json
+
+    from conftest import recording
+    from vgrasp.cli import main
+
+    assert main(["calibrate", str(recording("flapping.json.lz")), "--out", str(tmp_path), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert [(m["side"], m["hand_id"]) for m in r["models"]] == [("right", 17), ("left", 23)]
+    for m in r["models"]:
+        model = HandModel.load(m["path"])
+        assert model.side == m["side"]
+        assert model.thumb_metacarpal * 1000 == pytest.approx(m["thumb_metacarpal_mm"], abs=1e-3)
+        assert m["kinematic_error_mm"]["median"] < 0.5
+    assert main(["calibrate", str(tmp_path / "missing.json")]) == 2
