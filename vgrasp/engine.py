@@ -18,10 +18,10 @@ Every decision is an :class:`Event` with time, frame, reason and the explain rec
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 import pybullet
 
 from .config import GraspConfig
@@ -30,7 +30,6 @@ from .gestures.grab import GraspFSM, HandState, apply_snapback
 from .leap.frame import Frame
 from .rules import ObjectProps, evaluate
 from .tracking import HandTracker
-from .units import mat_to_quat
 
 #: Force bound of the attach constraint (N). Far above any hand-held object's weight and inertial
 #: load (a 1 kg object shaken at 5 g is ~50 N) so a held object follows the palm rigidly, yet finite
@@ -82,7 +81,7 @@ class _Side:
     constraint: int | None = None
     fail_since: float | None = None
     last_seen: float | None = None
-    last_velocity: np.ndarray | None = None
+    last_velocity: list | None = None
     last_t: float | None = None
     state: HandState | None = None
 
@@ -148,12 +147,14 @@ class GraspEngine:
         if not self.config.hand_acceleration:
             return None
         a = None
+        v = hand.palm_velocity.tolist()
         if s.last_velocity is not None and s.last_t is not None and t > s.last_t:
-            a = (hand.palm_velocity - s.last_velocity) / (t - s.last_t)
-            n = float(np.linalg.norm(a))
+            dt = t - s.last_t
+            a = [(x - y) / dt for x, y in zip(v, s.last_velocity)]
+            n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
             if n > MAX_HAND_ACCELERATION:
-                a = a * (MAX_HAND_ACCELERATION / n)
-        s.last_velocity = hand.palm_velocity
+                a = [x * (MAX_HAND_ACCELERATION / n) for x in a]
+        s.last_velocity = v
         s.last_t = t
         return a
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..config import GraspConfig
 from ..leap.frame import Frame, HandFrame
-from ..units import mat_to_quat, quat_inv, quat_mul, quat_to_mat
+from ..units import quat_inv, quat_mul, quat_to_mat
 
 GESTURES: tuple[str, ...] = ("grab", "pinch")
 
