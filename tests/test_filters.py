@@ -184,7 +184,7 @@ def test_config_validation_and_toml(tmp_path):
     p.write_text("max_consecutive_drops = 2\n")
     assert FilterConfig.from_toml(p).max_consecutive_drops == 2
     p.write_text("v_cutoff_m = [")
-    with pytest.raises(InputError, match="not TOML"):
+    with pytest.raises(InputError, match="not valid TOML"):
         FilterConfig.from_toml(p)
     with pytest.raises(InputError, match="cannot read"):
         FilterConfig.from_toml(tmp_path / "missing.toml")

@@ -16,10 +16,11 @@ Every default says where it comes from.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
+
+from .configio import load
 
 PAIRINGS: tuple[str, ...] = ("all-pairs", "opposition")
 
@@ -261,15 +262,4 @@ def load_config(path: str | Path) -> GraspConfig:
 
     Raises ``ValueError`` naming the file for unreadable TOML, unknown keys or invalid values.
     """
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise ValueError(f"{p}: cannot read config ({exc.strerror or exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: not valid TOML ({exc})") from None
-    try:
-        return config_from_dict(data)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{p}: {exc}") from None
+    return load(path, config_from_dict, what="grasp config")

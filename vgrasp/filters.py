@@ -32,13 +32,11 @@ from __future__ import annotations
 import copy
 import math
 import time
-import tomllib
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .configio import load
 from .leap.frame import Frame, HandFrame
 
 # -- defaults (where they come from) --------------------------------------------------------------
@@ -128,14 +126,7 @@ class FilterConfig:
 
         A missing or unparsable file raises :class:`~vgrasp.errors.InputError`; bad values ``ValueError``.
         """
-        try:
-            with open(Path(path), "rb") as fh:
-                data = tomllib.load(fh)
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read filter config ({exc.strerror})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{path}: not TOML ({exc})") from None
-        return cls.from_dict(data.get(section, data) if section else data)
+        return load(path, cls.from_dict, section=section or None, what="filter config")
 
 
 def _alpha(te: float, cutoff):

@@ -36,12 +36,11 @@ Joint-space mode (seed 002 Table 2): :class:`JointSpaceMapper`.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 
 import numpy as np
 
+from ..configio import load
 from ..units import LEAP2WORLD_ROT, MM
 from .dh import DHChain, IKConfig, IKResult, rotation_error
 
@@ -208,9 +207,7 @@ class MappingConfig:
     @classmethod
     def from_toml(cls, path) -> "MappingConfig":
         """Load from a TOML file: top-level keys, or a ``[mapping]`` table."""
-        with open(Path(path), "rb") as fh:
-            data = tomllib.load(fh)
-        return cls.from_dict(data.get("mapping", data))
+        return load(path, cls.from_dict, section="mapping", what="mapping config")
 
 
 def _tuples(d: dict) -> dict:

@@ -28,13 +28,13 @@ world −y) instead. See ``docs/control_modes.md``.
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
+from ..configio import known_keys, load
 from ..leap.frame import Frame
 from .poses import DEFAULT_GEOMETRY, GESTURES, NONE, GeometryConfig, classify
 
@@ -112,13 +112,7 @@ class RecognitionConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> "RecognitionConfig":
         """Load from a TOML file (keys = field names; unknown keys are refused)."""
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown RecognitionConfig keys {sorted(unknown)} in {path}")
-        return cls(**data)
+        return load(path, lambda d: cls(**known_keys(cls, d)), what="recognition config")
 
 
 DEFAULT_RECOGNITION = RecognitionConfig()

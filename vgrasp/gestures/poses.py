@@ -23,12 +23,12 @@ bands are PH. A hand with both grab and pinch ``> 0.5`` matches no row (``none``
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..configio import known_keys, load
 from ..leap.frame import HandFrame
 from ..units import LEAP2WORLD_ROT, MM
 
@@ -160,13 +160,7 @@ class GeometryConfig:
     @classmethod
     def from_toml(cls, path: str | Path) -> "GeometryConfig":
         """Load from a TOML file (keys = field names; unknown keys are refused)."""
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown GeometryConfig keys {sorted(unknown)} in {path}")
-        return cls(**data)
+        return load(path, lambda d: cls(**known_keys(cls, d)), what="gesture geometry config")
 
 
 DEFAULT_GEOMETRY = GeometryConfig()
