@@ -8,7 +8,15 @@ from pathlib import Path
 
 from ..assess import AssessOptions, Trial, assess
 from ..errors import InputError
-from ..tasks.tabletop import CAUSES, DEFAULT_TABLETOP, MODES, TabletopConfig, run_trials, summarise
+from ..operators.tabletop_operator import OperatorNoise
+from ..tasks.tabletop import (
+    CAUSES,
+    DEFAULT_TABLETOP,
+    MODES,
+    TabletopConfig,
+    run_trials,
+    summarise,
+)
 from ._common import print_json, progress
 
 #: trials.csv columns: the four `vgrasp assess` reads first, then the extras.
@@ -30,6 +38,7 @@ def register(subparsers) -> None:
     p.add_argument("--trials", type=int, default=20, help="trials per mode (default 20, as seed 000)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-trial seeds derive from it (default 0)")
     p.add_argument("--config", metavar="TOML", help="TabletopConfig overrides (keys = field names)")
+    p.add_argument("--noise", metavar="TOML", help="OperatorNoise overrides (keys = field names)")
     p.add_argument("--json", action="store_true", help="print one JSON object (per-mode means and the assessment)")
     p.add_argument("--out", metavar="DIR", help="write trials.csv, assessment.json, index.png, confusion.png")
     p.set_defaults(func=run)
@@ -52,9 +61,18 @@ def run(args) -> int:
         config = TabletopConfig.from_toml(args.config) if args.config else DEFAULT_TABLETOP
     except (OSError, ValueError, TypeError) as exc:
         raise InputError(f"{args.config}: {exc}") from None
+    try:
+        noise = OperatorNoise.from_toml(args.noise) if args.noise else OperatorNoise()
+    except (OSError, ValueError, TypeError) as exc:
+        raise InputError(f"{args.noise}: {exc}") from None
     modes = MODES if args.mode == "all" else (args.mode,)
-    with progress("tabletop trials", enabled=not args.json) as update:
-        results = run_trials(modes, args.trials, args.seed, config, progress=update)
+    with progress("tabletop trials", enabled=not args.json) as bar:
+        def update(i: int, n: int) -> None:
+            bar(i, n)
+            if not args.json and not sys.stderr.isatty() and i % args.trials == 0:  # a line per finished mode
+                print(f"tabletop: {i}/{n} trials done ({modes[i // args.trials - 1]})", file=sys.stderr)
+
+        results = run_trials(modes, args.trials, args.seed, config, noise, progress=update)
     summary = summarise(results)
     assessment = None
     if len(modes) >= 2:
@@ -77,6 +95,13 @@ def run(args) -> int:
             from ..control_plots import plot_confusion, plot_index
 
             pairs = [p for r in results for p in r.pairs]
+            from ..control_plots import recognition_rates
+
+            cols, rows, counts, rates = recognition_rates(pairs, sorted({t for t, _ in pairs}, key=_label_order))
+            (out / "recognition.json").write_text(json.dumps(
+                {"columns_true": cols, "rows_recognised": rows, "counts": counts.tolist(),
+                 "rates": rates.round(4).tolist(), "unit": "frames during holds"}, indent=1) + "\n")
+            files["recognition"] = str(out / "recognition.json")
             files["confusion"] = str(plot_confusion(pairs, out / "confusion.png",
                                                     labels=sorted({t for t, _ in pairs}, key=_label_order),
                                                     title="simulated per-frame recognition rate"))

@@ -200,13 +200,13 @@ class OperatorNoise:
                              f"{self.occlusion_pull_lo}, {self.occlusion_pull_hi}")
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "OperatorNoise":
+    def from_toml(cls, path: str | Path) -> OperatorNoise:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
         return cls.from_dict(data, str(path))
 
     @classmethod
-    def from_dict(cls, data: dict, where: str = "noise") -> "OperatorNoise":
+    def from_dict(cls, data: dict, where: str = "noise") -> OperatorNoise:
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:
@@ -267,10 +267,10 @@ class HandStream:
     """
 
     def __init__(self, model: HandModel, noise: OperatorNoise, rng: np.random.Generator, position,
-                 gesture: str = "PH", timing: MotionTiming = MotionTiming()):
+                 gesture: str = "PH", timing: MotionTiming | None = None):
         self.model = model
         self.noise = noise
-        self.timing = timing
+        self.timing = timing or MotionTiming()
         self.rng = rng
         self.dt = 1.0 / noise.rate_hz
         self.t = 0.0  # time of the next frame (s)
@@ -312,7 +312,7 @@ class HandStream:
         out = []
         t0 = self.t
         while self.t < t0 + duration:
-            s = float(min_jerk((self.t - t0) / duration))
+            s = min(1.0, max(0.0, float(min_jerk((self.t - t0) / duration))))  # rounding can exceed 1
             out.append(self._emit(p0 + (p1 - p0) * s, q0 + (q1 - q0) * s, slerp([s]).as_matrix()[0], None))
         self.position, self.angles, self.basis, self.gesture = p1, q1, gesture_basis(gesture), gesture
         return out

@@ -29,15 +29,21 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 import pybullet
 
-from ..gestures.actions import (DEFAULT_RECOGNITION, Action, RecognitionConfig, StableWindow, generate_actions,
-                                resample, stable_windows)
+from ..gestures.actions import (
+    Action,
+    RecognitionConfig,
+    StableWindow,
+    generate_actions,
+    resample,
+    stable_windows,
+)
 from ..gestures.poses import classify
 from ..hand import default_hand
 from ..operators.scripted import min_jerk
@@ -72,6 +78,13 @@ FINGER_JOINTS = (0, 2)
 #: replaced by this diagonal (a 0.1-kg, ~10-cm finger: m·L²/12 ≈ 1e-4 kg·m²).
 FINGER_INERTIA = (1e-4, 1e-4, 1e-4)
 BASE_INERTIA = (2e-3, 2e-3, 2e-3)  # 0.5-kg, 20-cm pole
+#: Small spinning / rolling friction so a toppled shaker does not roll forever (PyBullet's are 0 by default).
+SHAKER_SPINNING_FRICTION = 1e-3
+SHAKER_ROLLING_FRICTION = 1e-4
+#: Fingers are never judged "stopped" before this time (s): they start at rest.
+FINGER_MIN_MOVE_S = 0.1
+#: A shaker tilted less than this (degrees) still stands (the operator can grasp it again).
+UPRIGHT_MAX_DEG = 10.0
 
 
 @dataclass(frozen=True)
@@ -93,6 +106,8 @@ class TabletopConfig:
     tray_floor_m: float = 0.006  # floor thickness
     tray_rim_m: float = 0.015  # low rims (height above the floor)
     tray_rim_thickness_m: float = 0.005
+    release_clearance_m: float = 0.01  # the operator aims the shaker's bottom this far above the tray floor
+    initial_settle_s: float = 0.2  # physics time for the shaker to settle before a trial
     # -- gripper ----------------------------------------------------------------------------------
     #: tool centre point in the gripper base frame (m): between the fingertip pads of pr2_gripper.urdf
     #: (tips span x ≈ 0.27–0.32 m, jaw centre y ≈ +0.005 m at the opening used; measured on the URDF)
@@ -129,6 +144,7 @@ class TabletopConfig:
     max_demonstrations: int = 2
     max_wait_s: float = 6.0  # tele/semi: give up waiting for an intended action after this
     max_retries: int = 2  # tele/semi: re-performing a gesture that was not recognised
+    max_recoveries: int = 1  # teleoperation: starting over after an undesired action left the shaker standing
     end_settle_s: float = 1.0  # physics time after the last action before success is judged
     # -- recognition --------------------------------------------------------------------------------
     demo_rate_hz: float = 10.0  # seed 000 §II-B
@@ -138,13 +154,14 @@ class TabletopConfig:
         pos = ("shaker_radius_m", "shaker_height_m", "shaker_mass_kg", "gripper_max_force_n", "finger_torque_nm",
                "finger_speed_rad_s", "open_rad", "close_timeout_s", "gripper_speed_m_s", "gripper_turn_rad_s",
                "gripper_min_move_s", "approach_m", "lift_m", "map_scale", "demo_rate_hz", "tele_rate_hz",
-               "max_wait_s", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m")
+               "max_wait_s", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m", "initial_settle_s")
         for name in pos:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
         for name in ("positioning_sigma_clear_m", "positioning_sigma_occluded_m", "reaction_s", "command_s",
-                     "settle_hand_s", "review_s_per_action", "settle_s", "end_settle_s", "finger_stop_rad_s"):
+                     "settle_hand_s", "review_s_per_action", "settle_s", "end_settle_s", "finger_stop_rad_s",
+                     "release_clearance_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a number >= 0, got {v!r}")
@@ -155,8 +172,9 @@ class TabletopConfig:
         for name in ("max_records", "max_demonstrations"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
                 raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        if not (isinstance(self.max_retries, int) and self.max_retries >= 0):
-            raise ValueError(f"max_retries must be an integer >= 0, got {self.max_retries!r}")
+        for name in ("max_retries", "max_recoveries"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
+                raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
         for name, n in (("table_half", 3), ("table_center_xy", 2), ("shaker_xy", 2), ("tray_xy", 2),
                         ("tray_half_xy", 2), ("tcp_offset", 3), ("leap_ref", 3), ("robot_ref", 3)):
             v = getattr(self, name)
@@ -165,7 +183,7 @@ class TabletopConfig:
             object.__setattr__(self, name, tuple(float(x) for x in v))
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "TabletopConfig":
+    def from_toml(cls, path: str | Path) -> TabletopConfig:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
         known = {f.name for f in fields(cls)}
@@ -179,8 +197,9 @@ class TabletopConfig:
         return np.array([*self.shaker_xy, self.table_top_z + self.shaker_height_m / 2])
 
     def tray_release_tcp(self) -> np.ndarray:
-        """Where the operator wants the TCP to release: the shaker's centre 1 cm above the tray floor."""
-        return np.array([*self.tray_xy, self.table_top_z + self.tray_floor_m + self.shaker_height_m / 2 + 0.01])
+        """Where the operator wants the TCP to release: the shaker's bottom ``release_clearance_m`` above the tray floor."""
+        return np.array([*self.tray_xy,
+                         self.table_top_z + self.tray_floor_m + self.shaker_height_m / 2 + self.release_clearance_m])
 
     def to_robot(self, palm) -> np.ndarray:
         """Eq 1 mapping: palm position (device space, world axes, m) → TCP target (m)."""
@@ -192,6 +211,8 @@ class TabletopConfig:
 
 
 DEFAULT_TABLETOP = TabletopConfig()
+DEFAULT_NOISE = OperatorNoise()
+DEFAULT_TIMING = MotionTiming()
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -213,8 +234,8 @@ class TabletopScene:
         vis = c.createVisualShape(pybullet.GEOM_CYLINDER, radius=config.shaker_radius_m,
                                   length=config.shaker_height_m, rgbaColor=[0.9, 0.9, 0.95, 1])
         self.shaker = c.createMultiBody(config.shaker_mass_kg, col, vis, basePosition=config.shaker_center().tolist())
-        c.changeDynamics(self.shaker, -1, lateralFriction=config.shaker_friction, spinningFriction=0.001,
-                         rollingFriction=0.0001)
+        c.changeDynamics(self.shaker, -1, lateralFriction=config.shaker_friction,
+                         spinningFriction=SHAKER_SPINNING_FRICTION, rollingFriction=SHAKER_ROLLING_FRICTION)
         self.pose = home_pose
         self.tcp = np.asarray(home_tcp if home_tcp is not None else config.to_robot(config.leap_ref), dtype=float)
         base, orn = self._base_pose(self.tcp, GRIPPER_POSES[home_pose])
@@ -229,7 +250,7 @@ class TabletopScene:
         self.cid = c.createConstraint(self.gripper, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0], base, [0, 0, 0, 1], orn)
         c.changeConstraint(self.cid, base, orn, maxForce=config.gripper_max_force_n)
         self.time_s = 0.0
-        sim.step(int(round(0.2 / sim.config.timestep_s)))  # let the shaker settle on the table
+        sim.step(self._steps(config.initial_settle_s))  # let the shaker settle on the table
 
     def _tray(self) -> int:
         cfg, c = self.cfg, self.sim.client
@@ -263,7 +284,7 @@ class TabletopScene:
         self.sim.client.changeConstraint(self.cid, base, orn, maxForce=self.cfg.gripper_max_force_n)
 
     def _steps(self, seconds: float) -> int:
-        return max(1, int(math.ceil(seconds / self.sim.config.timestep_s)))
+        return max(1, math.ceil(seconds / self.sim.config.timestep_s))
 
     def _run(self, seconds: float) -> float:
         n = self._steps(seconds)
@@ -304,12 +325,11 @@ class TabletopScene:
         cfg, c = self.cfg, self.sim.client
         self._drive_fingers(target)
         t, dt = 0.0, self.sim.config.timestep_s
-        min_t = 0.1
         while t < cfg.close_timeout_s:
             self.sim.step(1)
             t += dt
             vel = max(abs(c.getJointState(self.gripper, j)[1]) for j in FINGER_JOINTS)
-            if t > min_t and vel < cfg.finger_stop_rad_s:
+            if t > FINGER_MIN_MOVE_S and vel < cfg.finger_stop_rad_s:
                 break
         self.time_s += t
         self.aperture = target
@@ -339,6 +359,15 @@ class TabletopScene:
         on_tray = len(c.getContactPoints(self.shaker, self.tray)) > 0
         held = len(c.getContactPoints(self.shaker, self.gripper)) > 0
         return bool(inside and on_tray and not held)
+
+    def shaker_standing(self) -> np.ndarray | None:
+        """The shaker's centre (3,) m if it stands upright (tilt < :data:`UPRIGHT_MAX_DEG`) on the table, else None."""
+        c = self.sim.client
+        pos, orn = c.getBasePositionAndOrientation(self.shaker)
+        axis = quat_to_mat(orn)[:, 2]
+        upright = axis[2] > math.cos(math.radians(UPRIGHT_MAX_DEG))
+        on_table = len(c.getContactPoints(self.shaker, self.table)) > 0
+        return np.asarray(pos) if upright and on_table else None
 
     def shaker_held(self) -> bool:
         c = self.sim.client
@@ -410,14 +439,16 @@ class KeyPose:
     new_place: bool = True
 
 
-def task_script(cfg: TabletopConfig) -> tuple[KeyPose, ...]:
+def task_script(cfg: TabletopConfig, shaker_center=None) -> tuple[KeyPose, ...]:
     """The right-side grasp of seed 000's scenario (Table IV's gestures PR / RG with PH at rest).
 
     PH at rest → PR beside the shaker (``locate``) → RG in place (``grasp-right``: the gripper moves right by
     ``approach_m``, closes, lifts) → RG over the tray (no action; the window position is where the
-    release will happen) → PR in place (``release-right``).
+    release will happen) → PR in place (``release-right``). ``shaker_center`` (3,) m defaults to the
+    marked start position; the operator uses where the shaker stands when starting over.
     """
-    pre = cfg.shaker_center() - cfg.approach_m * np.asarray(DIRECTIONS["right"])
+    centre = cfg.shaker_center() if shaker_center is None else np.asarray(shaker_center, dtype=float)
+    pre = centre - cfg.approach_m * np.asarray(DIRECTIONS["right"])
     tray = cfg.tray_release_tcp()
     return (
         KeyPose("PR", tuple(pre), "locate"),
@@ -513,8 +544,8 @@ class TrialSpec:
     trial: int
     seed: int
     config: TabletopConfig = DEFAULT_TABLETOP
-    noise: OperatorNoise = OperatorNoise()
-    timing: MotionTiming = MotionTiming()
+    noise: OperatorNoise = DEFAULT_NOISE
+    timing: MotionTiming = DEFAULT_TIMING
     script: tuple[KeyPose, ...] | None = None  # None = task_script(config)
 
     def __post_init__(self):
@@ -666,48 +697,62 @@ def _run_live(tr: _Trial, gated: bool) -> TrialResult:
         handle(rec.poll())
 
     # the rest pose first: one full window of PH so that the first key pose has a previous gesture
-    stream.hold(cfg.settle_hand_s + RecognitionConfig(rate_hz=cfg.tele_rate_hz).window / cfg.tele_rate_hz)
+    stream.hold(cfg.settle_hand_s + rec.config.window / rec.config.rate_hz)
     handle(rec.poll())
     keys = list(tr.script)
     k = 0
     retries = 0
+    recoveries = 0
+    seen_undesired = 0
+    window_s = rec.config.window / rec.config.rate_hz
+
+    def hold_while(cond) -> None:
+        """Hold the pose in polling steps while ``cond()`` and no new undesired action happened."""
+        while cond() and len(tr.undesired) == seen_undesired:
+            advance(lambda: stream.hold(poll_s))
+
     while k < len(keys):
+        if len(tr.undesired) > seen_undesired:
+            # an action the operator did not intend ran: watch it finish, then start over from where the
+            # shaker now stands if it still stands upright on the table (seed 000: undesired actions
+            # "significantly prolong the execution time and may cause a failure")
+            seen_undesired = len(tr.undesired)
+            hold_while(lambda: stream.t < tr.robot_free + cfg.reaction_s)
+            here = tr.scene.shaker_standing()
+            if here is not None and recoveries < cfg.max_recoveries and not tr.scene.shaker_on_tray():
+                recoveries += 1
+                keys = list(task_script(cfg, here))
+                done.clear()
+                k, retries = 0, 0
+                continue
         key = keys[k]
         current[0] = key
         n_done = len(done)
-        advance(lambda: tr.take(key))
-        waited = 0.0
+        advance(lambda key=key: tr.take(key))
+        t0 = stream.t
         if key.expect is None or key.expect == "locate":
             # hold long enough for two full windows at this pose (the operator cannot see a stable window)
-            need = 2 * rec.config.window / rec.config.rate_hz
-            while waited < need:
-                advance(lambda: stream.hold(poll_s))
-                waited += poll_s
+            hold_while(lambda t0=t0: stream.t < t0 + 2 * window_s)
             if key.expect == "locate":  # ... and until the gripper got there
-                while stream.t < tr.robot_free + cfg.reaction_s:
-                    advance(lambda: stream.hold(poll_s))
+                hold_while(lambda: stream.t < tr.robot_free + cfg.reaction_s)
             k += 1
             continue
-        while len(done) == n_done and waited < cfg.max_wait_s:
-            advance(lambda: stream.hold(poll_s))
-            waited += poll_s
+        hold_while(lambda n=n_done, t0=t0: len(done) == n and stream.t < t0 + cfg.max_wait_s)
         if len(done) > n_done:
-            while stream.t < tr.robot_free + cfg.reaction_s:  # watch the robot finish
-                advance(lambda: stream.hold(poll_s))
+            hold_while(lambda: stream.t < tr.robot_free + cfg.reaction_s)  # watch the robot finish
             k += 1
             retries = 0
+            continue
+        if len(tr.undesired) > seen_undesired:
             continue
         if retries >= cfg.max_retries:
             failed = True
             break
         retries += 1
         prev_gesture = keys[k - 1].gesture if k > 0 else "PH"  # not recognised: previous gesture, then this one
-        advance(lambda: stream.change(prev_gesture))
-        hold = 2 * rec.config.window / rec.config.rate_hz
-        waited = 0.0
-        while waited < hold:
-            advance(lambda: stream.hold(poll_s))
-            waited += poll_s
+        advance(lambda g=prev_gesture: stream.change(g))
+        t1 = stream.t
+        hold_while(lambda t1=t1: stream.t < t1 + 2 * window_s)
     end = max(tr.robot_free, stream.t if failed else tr.robot_free)
     if not failed and len(done) < len(expected):
         failed = True
@@ -735,8 +780,8 @@ def trial_seed(run_seed: int, mode: str, trial: int) -> int:
 
 
 def run_trials(modes: Sequence[str] = MODES, trials: int = 20, seed: int = 0,
-               config: TabletopConfig = DEFAULT_TABLETOP, noise: OperatorNoise = OperatorNoise(),
-               timing: MotionTiming = MotionTiming(),
+               config: TabletopConfig = DEFAULT_TABLETOP, noise: OperatorNoise = DEFAULT_NOISE,
+               timing: MotionTiming = DEFAULT_TIMING,
                progress: Callable[[int, int], None] | None = None) -> list[TrialResult]:
     """All trials of the given modes, in order (one reused DIRECT Sim)."""
     for m in modes:
