@@ -1,0 +1,431 @@
+"""Stereo rendering for an HMD or a 3D display (seed 001 §6, scene fusion).
+
+Two pinhole cameras with **parallel projection axes** (no toe-in: seed 001 §6 "the projection axes
+must be parallel to each other and the left and right views are completely independent"), separated
+by the interpupillary distance along the view's right vector, with identical intrinsics. Each eye is
+rendered with PyBullet's renderer and the two images are composed side by side (left eye on the
+left), the layout HMD video pipelines and side-by-side 3D displays take.
+
+Renderer: PyBullet's CPU TinyRenderer unless a GPU device node is present *and* PyBullet's EGL
+plugin loads on the client, then ``ER_BULLET_HARDWARE_OPENGL`` (:func:`select_renderer`; the
+choice and its reason are reported, the fallback is silent only in the sense that it never fails).
+
+Reduced field of view (seed 001 §6): "for a fixed pixel density on the retina, smaller FOVs have
+fewer pixels". With ``keep_pixel_density`` (the default) a reduced FOV keeps the full view's pixels
+per unit of tan(angle), so the eye image shrinks to ``size · tan(fov/2) / tan(full_fov/2)`` — a
+centre crop of the full view — and the renderer fills fewer pixels. Without it the image keeps its
+size and a smaller FOV only magnifies (which the measurements show does not save time).
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+import tomllib
+import weakref
+from dataclasses import asdict, dataclass, fields, replace
+from glob import glob
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from .snapshot import Camera
+
+#: Default interpupillary distance (m): the adult mean, 63 mm (Dodgson 2004, "Variation and
+#: extrema of human interpupillary distance"; issue 7 default).
+IPD_M = 0.063
+#: Plausible IPD range (m): adult extremes are ~40–80 mm (Dodgson 2004); wider bounds allow
+#: exaggerated (hyper-)stereo for inspection without accepting nonsense such as metres.
+IPD_RANGE_M = (0.0, 0.2)
+#: Device nodes whose presence means a GPU with a driver may be there (NVIDIA, DRM render nodes).
+GPU_DEVICE_GLOBS = ("/dev/nvidia[0-9]*", "/dev/dri/renderD*")
+#: The renderers by name.
+RENDERERS = ("auto", "tiny", "opengl")
+#: Benchmark budget: seconds per measured configuration and the minimum frames per measurement
+#: (TinyRenderer at 640×480 takes ~0.1–0.3 s per image, so a 1 s budget gives a handful of frames).
+BENCH_SECONDS = 0.5
+BENCH_MIN_FRAMES = 2
+
+
+@dataclass(frozen=True)
+class StereoConfig:
+    """How the two eyes are rendered.
+
+    ipd_m
+        Interpupillary distance (m); default 63 mm, the adult mean (Dodgson 2004).
+    width, height
+        Pixels per eye of the full field of view; 640×480 is issue 7's target resolution.
+    fov_deg
+        Full vertical field of view (deg); 40° is the project's camera default
+        (:class:`vgrasp.render.snapshot.Camera`).
+    reduced_fov_deg
+        Vertical FOV actually rendered (deg), ``None`` = the full ``fov_deg``. Must not exceed it.
+    keep_pixel_density
+        True: a reduced FOV crops (fewer pixels, seed 001 §6). False: it keeps width×height.
+    renderer
+        ``"auto"`` (OpenGL/EGL when a GPU is there, else TinyRenderer), ``"tiny"``, ``"opengl"``.
+    shadow
+        Render shadows. Off by default: the shadow pass costs ~40 % of a TinyRenderer frame (measured,
+        docs/rendering.md) and adds nothing to judging contacts.
+    segmentation
+        Also compute PyBullet's segmentation mask (unused by the pictures; off saves time).
+    """
+
+    ipd_m: float = IPD_M
+    width: int = 640
+    height: int = 480
+    fov_deg: float = 40.0
+    reduced_fov_deg: float | None = None
+    keep_pixel_density: bool = True
+    renderer: str = "auto"
+    shadow: bool = False
+    segmentation: bool = False
+
+    def __post_init__(self):
+        lo, hi = IPD_RANGE_M
+        if not (isinstance(self.ipd_m, (int, float)) and lo <= self.ipd_m <= hi):
+            raise ValueError(f"ipd_m must be in [{lo}, {hi}] m, got {self.ipd_m!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and 8 <= v <= 8192):
+                raise ValueError(f"{name} must be an integer number of pixels in [8, 8192], got {v!r}")
+        if not (1 <= self.fov_deg <= 170):
+            raise ValueError(f"fov_deg must be in [1, 170], got {self.fov_deg!r}")
+        if self.reduced_fov_deg is not None and not (1 <= self.reduced_fov_deg <= self.fov_deg):
+            raise ValueError(f"reduced_fov_deg must be in [1, fov_deg = {self.fov_deg}], got {self.reduced_fov_deg!r}")
+        if self.renderer not in RENDERERS:
+            raise ValueError(f"renderer must be one of {RENDERERS}, got {self.renderer!r}")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> StereoConfig:
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(data) - known)
+        if extra:
+            raise ValueError(f"unknown stereo settings {extra}; known: {sorted(known)}")
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path) -> StereoConfig:
+        """Read a flat TOML table (keys = field names), optionally under ``[stereo]``."""
+        data = tomllib.loads(Path(path).read_text())
+        return cls.from_dict(data.get("stereo", data))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @property
+    def eye_fov_deg(self) -> float:
+        return self.fov_deg if self.reduced_fov_deg is None else float(self.reduced_fov_deg)
+
+    @property
+    def eye_size(self) -> tuple[int, int]:
+        """(width, height) in pixels of one eye's image."""
+        if self.reduced_fov_deg is None or not self.keep_pixel_density:
+            return self.width, self.height
+        k = math.tan(math.radians(self.eye_fov_deg) / 2) / math.tan(math.radians(self.fov_deg) / 2)
+        return max(8, round(self.width * k)), max(8, round(self.height * k))
+
+
+# ---------------------------------------------------------------------------------------------
+# cameras
+# ---------------------------------------------------------------------------------------------
+def camera_axes(camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit (forward, right, up) vectors of a camera in the world (right = forward × up)."""
+    eye, target = np.asarray(camera.eye, float), np.asarray(camera.target, float)
+    fwd = target - eye
+    n = np.linalg.norm(fwd)
+    if n == 0:
+        raise ValueError(f"camera eye and target coincide at {list(camera.eye)}")
+    fwd /= n
+    right = np.cross(fwd, np.asarray(camera.up, float))
+    rn = np.linalg.norm(right)
+    if rn < 1e-9:
+        raise ValueError(f"camera up {list(camera.up)} is parallel to the view direction {fwd.round(4).tolist()}")
+    right /= rn
+    return fwd, right, np.cross(right, fwd)
+
+
+def eye_cameras(camera: Camera, config: StereoConfig | None = None) -> tuple[Camera, Camera]:
+    """The (left, right) eye cameras of a head camera (the point between the eyes).
+
+    Both keep the head camera's view direction (parallel axes: eye and target shift by the same
+    ±IPD/2 along the right vector) and get the configuration's intrinsics (FOV, pixels).
+    """
+    cfg = config or StereoConfig()
+    _, right, _ = camera_axes(camera)
+    w, h = cfg.eye_size
+    half = right * (cfg.ipd_m / 2)
+    out = []
+    for sign in (-1.0, 1.0):
+        out.append(replace(camera, eye=tuple((np.asarray(camera.eye) + sign * half).tolist()),
+                           target=tuple((np.asarray(camera.target) + sign * half).tolist()),
+                           fov_deg=cfg.eye_fov_deg, width=w, height=h))
+    return out[0], out[1]
+
+
+def focal_px(camera: Camera) -> float:
+    """Focal length in pixels (vertical FOV; square pixels since the aspect is width/height)."""
+    return (camera.height / 2) / math.tan(math.radians(camera.fov_deg) / 2)
+
+
+def depth(camera: Camera, points) -> np.ndarray:
+    """Depth (m) of world points ``(n, 3)`` along the camera's view axis."""
+    fwd, _, _ = camera_axes(camera)
+    return (np.asarray(points, float).reshape(-1, 3) - np.asarray(camera.eye, float)) @ fwd
+
+
+def expected_disparity_px(camera: Camera, points, ipd_m: float) -> np.ndarray:
+    """Horizontal disparity x_left − x_right (px) of points for parallel eyes: f·IPD/z."""
+    return focal_px(camera) * ipd_m / depth(camera, points)
+
+
+# ---------------------------------------------------------------------------------------------
+# renderer choice
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Renderer:
+    """The renderer used: ``name`` ("tiny" | "opengl"), PyBullet ``flag``, and why."""
+
+    name: str
+    flag: int
+    reason: str
+
+
+_chosen: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def gpu_present() -> bool:
+    """Whether a GPU device node exists (NVIDIA or a DRM render node)."""
+    return any(glob(g) for g in GPU_DEVICE_GLOBS)
+
+
+def select_renderer(sim, preference: str = "auto") -> Renderer:
+    """Choose the renderer for ``sim`` (cached per Sim).
+
+    ``"opengl"``/``"auto"`` try PyBullet's EGL plugin when :func:`gpu_present`; a GUI Sim already
+    has an OpenGL context. Anything that fails falls back to TinyRenderer, with the reason.
+    """
+    if preference not in RENDERERS:
+        raise ValueError(f"renderer must be one of {RENDERERS}, got {preference!r}")
+    key = (preference,)
+    cache = _chosen.setdefault(sim, {})
+    if key in cache:
+        return cache[key]
+    tiny = pybullet.ER_TINY_RENDERER
+    if preference == "tiny":
+        r = Renderer("tiny", tiny, "TinyRenderer requested")
+    elif getattr(sim, "gui", False) or _is_gui(sim):
+        r = Renderer("opengl", pybullet.ER_BULLET_HARDWARE_OPENGL, "GUI client has an OpenGL context")
+    elif not gpu_present():
+        r = Renderer("tiny", tiny, "no GPU device (/dev/nvidia*, /dev/dri/renderD*): CPU TinyRenderer")
+    elif os.environ.get("VGRASP_NO_EGL"):
+        r = Renderer("tiny", tiny, "VGRASP_NO_EGL set: CPU TinyRenderer")
+    else:
+        r = _try_egl(sim)
+    cache[key] = r
+    return r
+
+
+def _is_gui(sim) -> bool:
+    try:
+        info = sim.client.getConnectionInfo()
+    except pybullet.error:
+        return False
+    return info.get("connectionMethod") == pybullet.GUI
+
+
+def _try_egl(sim) -> Renderer:
+    import pkgutil
+
+    tiny = pybullet.ER_TINY_RENDERER
+    loader = pkgutil.get_loader("eglRenderer")
+    if loader is None:
+        return Renderer("tiny", tiny, "PyBullet's eglRenderer plugin is not installed: CPU TinyRenderer")
+    try:
+        plugin = sim.client.loadPlugin(loader.get_filename(), "_eglRendererPlugin")
+    except pybullet.error as exc:
+        return Renderer("tiny", tiny, f"EGL plugin failed to load ({exc}): CPU TinyRenderer")
+    if plugin < 0:
+        return Renderer("tiny", tiny, "EGL plugin failed to load (no usable GPU driver): CPU TinyRenderer")
+    return Renderer("opengl", pybullet.ER_BULLET_HARDWARE_OPENGL, "GPU present and EGL plugin loaded")
+
+
+# ---------------------------------------------------------------------------------------------
+# rendering
+# ---------------------------------------------------------------------------------------------
+def render_camera(sim, camera: Camera, config: StereoConfig | None = None) -> np.ndarray:
+    """RGB image ``(H, W, 3)`` uint8 of one camera with the configuration's renderer settings."""
+    cfg = config or StereoConfig()
+    r = select_renderer(sim, cfg.renderer)
+    view, proj = camera.matrices(sim.client)
+    flags = 0 if cfg.segmentation else pybullet.ER_NO_SEGMENTATION_MASK
+    _, _, rgba, _, _ = sim.client.getCameraImage(camera.width, camera.height, view, proj, renderer=r.flag,
+                                                 shadow=int(cfg.shadow), flags=flags)
+    return np.asarray(rgba, dtype=np.uint8).reshape(camera.height, camera.width, 4)[:, :, :3].copy()
+
+
+@dataclass(frozen=True)
+class StereoFrame:
+    """Both eyes' images ``(H, W, 3)`` uint8 and the cameras that made them."""
+
+    left: np.ndarray
+    right: np.ndarray
+    left_camera: Camera
+    right_camera: Camera
+
+    def side_by_side(self, gap_px: int = 0) -> np.ndarray:
+        return side_by_side(self.left, self.right, gap_px)
+
+
+def render_stereo(sim, camera: Camera, config: StereoConfig | None = None) -> StereoFrame:
+    """Render the left and right eye of the head camera ``camera``."""
+    cfg = config or StereoConfig()
+    lc, rc = eye_cameras(camera, cfg)
+    return StereoFrame(render_camera(sim, lc, cfg), render_camera(sim, rc, cfg), lc, rc)
+
+
+def side_by_side(left: np.ndarray, right: np.ndarray, gap_px: int = 0) -> np.ndarray:
+    """Compose two eye images ``(H, W, 3)`` into one ``(H, 2W + gap, 3)``, left eye on the left."""
+    if left.shape != right.shape or left.ndim != 3:
+        raise ValueError(f"eye images must have the same (H, W, 3) shape, got {left.shape} and {right.shape}")
+    if gap_px < 0:
+        raise ValueError(f"gap_px must be ≥ 0, got {gap_px}")
+    if gap_px == 0:
+        return np.concatenate([left, right], axis=1)
+    gap = np.zeros((left.shape[0], gap_px, 3), dtype=left.dtype)
+    return np.concatenate([left, gap, right], axis=1)
+
+
+def anaglyph(left: np.ndarray, right: np.ndarray, shift_px: int = 0) -> np.ndarray:
+    """Red–cyan anaglyph (left eye → red channel, right eye → green and blue) for plain screens.
+
+    ``shift_px`` is a horizontal image translation: the left image moves ``shift_px`` to the left
+    relative to the right one, which puts points of that disparity at zero parallax (on the screen).
+    Parallel-axis eyes put zero parallax at infinity; shift by :func:`zero_parallax_shift_px` of
+    the viewed distance to make a close scene comfortable. The result is cropped to the columns
+    both eyes cover: ``(H, W - shift_px, 3)``.
+    """
+    if left.shape != right.shape:
+        raise ValueError(f"eye images must have the same shape, got {left.shape} and {right.shape}")
+    w = left.shape[1]
+    if not (0 <= shift_px < w):
+        raise ValueError(f"shift_px must be in [0, {w}), got {shift_px}")
+    out = right[:, : w - shift_px].copy()
+    out[..., 0] = left[:, shift_px:, 0]
+    return out
+
+
+def zero_parallax_shift_px(camera: Camera, distance_m: float, ipd_m: float = IPD_M) -> int:
+    """Pixels of image shift that put points ``distance_m`` along the view axis at zero parallax."""
+    if not distance_m > 0:
+        raise ValueError(f"distance_m must be positive, got {distance_m}")
+    return round(focal_px(camera) * ipd_m / distance_m)
+
+
+# ---------------------------------------------------------------------------------------------
+# benchmark
+# ---------------------------------------------------------------------------------------------
+def bench_scene(sim) -> Camera:
+    """The demo scene (table, ball, ground) with the scripted hand closed on the ball; its head camera.
+
+    The hand is driven through the demo script up to the grasp (physics included), so the scene
+    holds what a VR user sees: table, object and a 20-link hand.
+    """
+    from ..bench import demo_scene
+    from ..hand import default_hand
+    from ..operators.scripted import ReachGrasp, reach_grasp_frames
+    from ..tracking import HandTracker
+
+    model = default_hand("right")
+    script = ReachGrasp()
+    demo_scene(sim)
+    tracker = HandTracker(sim, lambda h: model, sides=("right",))
+    t_grasp = script.reach_s + script.close_s + script.hold_s
+    for fr in reach_grasp_frames(model, script):
+        if fr.timestamp > t_grasp:
+            break
+        tracker.step(fr)
+    return Camera()
+
+
+def _rate(fn, seconds: float, min_frames: int) -> tuple[float, float]:
+    """(wall, cpu) frames per second of ``fn``: one over the fastest of its timed calls.
+
+    Wall: the fastest call is the one least disturbed by whatever else the machine runs (the
+    convention of :mod:`vgrasp.bench`). CPU: this process's CPU time per call — rendering is
+    single-threaded, so it is the rate of an otherwise idle core even on a loaded machine.
+    """
+    fn()  # warm-up (first-render allocations, renderer choice)
+    wall, cpu = [], []
+    t_end = time.perf_counter() + seconds
+    while len(wall) < min_frames or time.perf_counter() < t_end:
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    return 1.0 / min(wall), 1.0 / max(min(cpu), 1e-6)
+
+
+def measure_fps(sim, camera: Camera, config: StereoConfig, *, seconds: float = BENCH_SECONDS,
+                min_frames: int = BENCH_MIN_FRAMES) -> dict:
+    """Stereo frames per second (both eyes + composition) and mono frames per second of the same view.
+
+    Mono renders the head camera with the same intrinsics and pixels as one eye.
+    """
+    lc, _ = eye_cameras(camera, config)
+    mono_cam = replace(lc, eye=camera.eye, target=camera.target)
+    stereo, stereo_cpu = _rate(lambda: render_stereo(sim, camera, config).side_by_side(), seconds, min_frames)
+    mono, mono_cpu = _rate(lambda: render_camera(sim, mono_cam, config), seconds, min_frames)
+    w, h = config.eye_size
+    return {"stereo_fps": stereo, "mono_fps": mono, "stereo_cpu_fps": stereo_cpu, "mono_cpu_fps": mono_cpu,
+            "eye_width": w, "eye_height": h,
+            "fov_deg": config.eye_fov_deg, "renderer": select_renderer(sim, config.renderer).name}
+
+
+def bench_stereo(seconds: float = BENCH_SECONDS) -> dict:
+    """Stereo vs mono frame rate at 640×480 per eye on the demo scene, plus the two speed levers.
+
+    Returns
+    -------
+    dict
+        ``stereo_fps``, ``mono_fps`` (wall clock, 640×480 per eye, 40° vertical FOV, no shadow,
+        no segmentation mask), ``stereo_cpu_fps``, ``mono_cpu_fps`` (the same per CPU second: an
+        idle core's rate, robust on a loaded machine), ``stereo_ratio`` (stereo/mono CPU rate,
+        ideal 0.5), ``stereo_renderer``; CPU rates of the levers: ``stereo_fps_shadow`` (with
+        shadows: what turning them off saves),
+        ``stereo_fps_fov20`` (the FOV reduced to 20° at constant pixel density: the seed's lever),
+        ``stereo_eye`` ("640x480"), ``stereo_fps_empty_world`` (an empty world at 640×480: the
+        renderer's fixed per-image cost, the ceiling no scene can beat), ``stereo_fps_parallel``
+        (wall clock, the right eye rendered by a replica in a second process,
+        :mod:`vgrasp.render.parallel`) and ``stereo_parallel_speedup`` (over ``stereo_fps``; ≤ 2,
+        and only with a second idle core). Bounded: about 8 × ``seconds`` plus a process start
+        (~2 s) and the slowest frames.
+    """
+    from ..sim.world import Sim
+
+    cfg = StereoConfig()
+    with Sim() as sim:
+        cam = bench_scene(sim)
+        base = measure_fps(sim, cam, cfg, seconds=seconds)
+        _, shadow = _rate(lambda: render_stereo(sim, cam, replace(cfg, shadow=True)), seconds, BENCH_MIN_FRAMES)
+        _, small = _rate(lambda: render_stereo(sim, cam, replace(cfg, reduced_fov_deg=20.0)), seconds, BENCH_MIN_FRAMES)
+    with Sim() as empty:  # nothing to draw: the renderer's fixed cost per image (clear, copy out)
+        _, ceiling = _rate(lambda: render_stereo(empty, cam, cfg), seconds, BENCH_MIN_FRAMES)
+    from .parallel import parallel_stereo_fps
+
+    parallel = parallel_stereo_fps(seconds, cfg)["stereo_fps_parallel"]
+    return {
+        "stereo_fps": base["stereo_fps"],
+        "mono_fps": base["mono_fps"],
+        "stereo_cpu_fps": base["stereo_cpu_fps"],
+        "mono_cpu_fps": base["mono_cpu_fps"],
+        "stereo_ratio": base["stereo_cpu_fps"] / base["mono_cpu_fps"],
+        "stereo_renderer": base["renderer"],
+        "stereo_eye": f"{cfg.width}x{cfg.height}",
+        "stereo_fps_shadow": shadow,
+        "stereo_fps_fov20": small,
+        "stereo_fps_empty_world": ceiling,
+        "stereo_fps_parallel": parallel,
+        "stereo_parallel_speedup": parallel / base["stereo_fps"],
+    }
