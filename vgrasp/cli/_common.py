@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import sys
-from contextlib import contextmanager
 
 
 def print_json(obj) -> None:
@@ -11,21 +10,11 @@ def print_json(obj) -> None:
     sys.stdout.write(json.dumps(obj, sort_keys=False) + "\n")
 
 
-@contextmanager
-def progress(description: str, enabled: bool = True):
-    """A rich progress bar on stderr (rate and ETA) when stderr is a terminal; yields ``update(i, n)``."""
-    if not enabled or not sys.stderr.isatty():
-        yield lambda i, n: None
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-    from rich.console import Console
+def progress(description: str, enabled: bool = True, unit: str = "frames"):
+    """A progress bar with rate and ETA on stderr, on a terminal only; yields ``update(i, n)``.
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeRemainingColumn(),
-                  console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(description, total=None)
+    The one implementation is :func:`vgrasp.runner.progress.progress_bar`.
+    """
+    from ..runner.progress import progress_bar
 
-        def update(i, n):
-            bar.update(task, completed=i, total=n)
-
-        yield update
+    return progress_bar(description, enabled=enabled, unit=unit)

@@ -4,18 +4,19 @@ A :class:`Task` is ``(key, fn, args, kwargs)`` with a module-level (importable) 
 streams :class:`Outcome`\\ s back as tasks finish (in completion order); :func:`run_tasks` is the
 single writer that puts each one into the :class:`~vgrasp.runner.store.RunStore` in its own
 transaction, skips the keys that are already stored (resume), reports progress ``(done, total)``,
-and on Ctrl-C stops the executor (queued tasks cancelled, pool workers ended) keeping every
-finished row.
+and on Ctrl-C stops the executor (queued tasks cancelled, running ones finish and are stored)
+keeping every finished row.
 
 - :class:`SerialExecutor` — in-process, one task after another (``--workers 0``).
 - :class:`PoolExecutor` — ``concurrent.futures.ProcessPoolExecutor`` with the **spawn** start
   method (SPEC §7: a forked child can silently share the parent's PyBullet client), ``workers``
   processes, an optional per-worker initializer; workers ignore SIGINT so that a terminal Ctrl-C
   is handled once, by the parent.
-- :class:`DaskExecutor` — ``distributed.Client(address)``, ``client.submit`` with deterministic keys
+- :class:`DaskExecutor` — ``distributed.Client(address)``, ``client.map`` with deterministic keys
   (``pure=True``) and ``as_completed``; the initializer runs once per Dask worker thread, before
-  its first task (also on workers that join later). A Dask task costs ~1–2 ms of overhead (SPEC §7), so batch small
-  items with :func:`batch_tasks` into tasks of about :data:`TARGET_TASK_S`.
+  its first task (also on workers that join later). A Dask task costs ~1–2 ms of overhead
+  (SPEC §7), so batch small items with :func:`batch_tasks` into tasks of about
+  :data:`TARGET_TASK_S`.
 
 Per-worker resources (e.g. one DIRECT PyBullet client per worker, opened once and reused):
 :func:`worker_resource` caches an object per process and thread; an initializer may create it
@@ -34,6 +35,7 @@ import threading
 import time
 import traceback
 from abc import ABC, abstractmethod
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 from urllib.parse import urlsplit
@@ -50,12 +52,20 @@ TARGET_TASK_S = 0.3
 #: Tasks kept submitted per execution slot (worker process or Dask thread). Enough to hide the
 #: round trip to a worker; small so that memory stays bounded and an interrupt loses little.
 IN_FLIGHT_PER_SLOT = 4
+#: The same for Dask, whose per-task latency (a scheduler round trip, ~1–3 ms) is larger: measured
+#: on 2 workers, 8 per slot cost ~4.5 ms/task, 16 per slot ~3.2 ms ≈ submitting everything at once.
+DASK_IN_FLIGHT_PER_SLOT = 16
 #: Default seconds to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT_S = 10.0
 #: Schemes ``distributed`` understands; tcp/tls/ws/wss addresses need HOST:PORT.
 DASK_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
-#: Seconds to wait for terminated pool workers to exit after an interrupt.
-TERMINATE_JOIN_S = 5.0
+#: How often a pool worker checks that its parent is alive, in s; a worker orphaned by a
+#: ``kill -9`` of the parent exits within this time (with ``ORPHAN_EXIT_CODE``).
+PARENT_POLL_S = 0.5
+ORPHAN_EXIT_CODE = 70
+#: Hex digits of the manifest hash that prefix a run's Dask keys: separates runs sharing a cluster
+#: (64 bits: collisions are not a practical concern).
+DASK_KEY_HASH_CHARS = 16
 
 
 # -- tasks and outcomes -------------------------------------------------------------------------------
@@ -123,11 +133,11 @@ def _init_token(initializer, initargs: tuple) -> str | None:
     import hashlib
     import pickle
 
-    digest = hashlib.sha256(pickle.dumps(initargs)).hexdigest()[:16]
+    digest = hashlib.sha256(pickle.dumps(initargs)).hexdigest()[:DASK_KEY_HASH_CHARS]
     return f"{initializer.__module__}.{initializer.__qualname__}:{digest}"
 
 
-def _execute_initialized(initializer, initargs: tuple, token: str, task: Task) -> Outcome:
+def _execute_initialized(task: Task, *, initializer, initargs: tuple, token: str) -> Outcome:
     """:func:`execute`, running ``initializer(*initargs)`` first if this thread has not yet."""
     done = getattr(_local, "initialized", None)
     if done is None:
@@ -256,18 +266,17 @@ class Executor(ABC):
     def close(self) -> None:
         """Release the workers (idempotent)."""
 
-    def abort(self) -> None:
-        """Stop now: cancel queued tasks and end running ones (after a Ctrl-C). Default: close."""
+    def stop(self) -> list[Outcome]:
+        """After an interrupt: cancel what has not started, let what is running finish, release the
+        workers, and return the outcomes that finished but were not yielded. Default: close, none."""
         self.close()
+        return []
 
     def __enter__(self):
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
-            self.abort()
-        else:
-            self.close()
+        self.close()
 
 
 class SerialExecutor(Executor):
@@ -293,9 +302,42 @@ class SerialExecutor(Executor):
         release_worker_resources()
 
 
-def _pool_worker_init(initializer, initargs) -> None:
+@contextmanager
+def _sigint_deferred():
+    """Hold a Ctrl-C back until the block ends (main thread only; elsewhere a no-op).
+
+    Submitting a task and recording its future must not be split by a KeyboardInterrupt: a future
+    the executor no longer knows about would still run in a worker, and its result be lost.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            if callable(previous):
+                previous(signal.SIGINT, None)  # default_int_handler raises KeyboardInterrupt
+            elif previous == signal.SIG_DFL:
+                raise KeyboardInterrupt
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os._exit(ORPHAN_EXIT_CODE)
+
+
+def _pool_worker_init(parent_pid, initializer, initargs) -> None:
     # Ctrl-C in a terminal reaches the whole process group; only the parent should react.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A parent killed with SIGKILL cannot shut its pool down, and a spawned worker waiting for work
+    # holds both ends of the task pipe itself, so it would never see EOF: watch for re-parenting.
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
+                     name="vgrasp-parent-watch").start()
     if initializer is not None:
         initializer(*initargs)
 
@@ -320,6 +362,7 @@ class PoolExecutor(Executor):
         self.initializer, self.initargs = initializer, tuple(initargs)
         self.max_in_flight = _check_in_flight(max_in_flight, IN_FLIGHT_PER_SLOT * workers)
         self._pool: cf.ProcessPoolExecutor | None = None
+        self._inflight: set[cf.Future] = set()
 
     def describe(self) -> str:
         return f"pool({self.slots})"
@@ -328,50 +371,57 @@ class PoolExecutor(Executor):
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(
                 max_workers=self.slots, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_pool_worker_init, initargs=(self.initializer, self.initargs))
+                initializer=_pool_worker_init,
+                initargs=(os.getpid(), self.initializer, self.initargs))
         return self._pool
 
     def imap_unordered(self, tasks, *, namespace=""):
         pool = self._ensure_pool()
         it = iter(tasks)
-        inflight: set[cf.Future] = set()
+        inflight = self._inflight
+        inflight.clear()  # leftovers of an earlier, abandoned iteration are not this one's
 
         def refill():
-            while len(inflight) < self.max_in_flight:
-                task = next(it, None)
-                if task is None:
-                    return
-                inflight.add(pool.submit(execute, task))
+            with _sigint_deferred():
+                while len(inflight) < self.max_in_flight:
+                    task = next(it, None)
+                    if task is None:
+                        return
+                    inflight.add(pool.submit(execute, task))
 
         try:
             refill()
             while inflight:
                 done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
                 for fut in done:
-                    inflight.discard(fut)
                     yield fut.result()
+                    inflight.discard(fut)  # after the yield: an interrupt in between leaves it to stop()
                 refill()
         finally:
-            for fut in inflight:
-                fut.cancel()
+            for fut in list(inflight):
+                if fut.cancel():  # not started: dropped; running ones stay for stop()
+                    inflight.discard(fut)
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._inflight.clear()
 
-    def abort(self) -> None:
-        """Cancel queued tasks and terminate the worker processes (their in-flight work is lost)."""
-        pool, self._pool = self._pool, None
-        if pool is None:
-            return
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(TERMINATE_JOIN_S)
+    def stop(self) -> list[Outcome]:
+        """Cancel queued tasks, wait for the running ones (workers ignore SIGINT, so they finish
+        their current task), shut the pool down and return those outcomes.
+
+        Workers are not terminated: a worker killed while it writes its result to the pipe would
+        leave a partial message that blocks the pool's result reader for ever.
+        """
+        for fut in list(self._inflight):
+            if fut.cancel():
+                self._inflight.discard(fut)
+        done, _ = cf.wait(self._inflight)
+        outcomes = [f.result() for f in done if not f.cancelled() and f.exception() is None]
+        self.close()
+        return outcomes
 
 
 class DaskExecutor(Executor):
@@ -380,7 +430,7 @@ class DaskExecutor(Executor):
     Connects on construction (so a wrong address fails early with an :class:`InputError`). The
     initializer runs once in each worker thread that executes tasks, before its first task (Dask
     runs tasks in a thread pool, so this is the thread that will use what the initializer opens;
-    it also covers workers that join later). Each task is submitted with the key
+    it also covers workers that join later). Tasks are submitted (``client.map``) with the keys
     ``f"vgrasp-{namespace}-{task.key}"`` and ``pure=True``: a task the cluster recomputes (a lost
     worker) gives the same result. The workers must be able to import vgrasp and the task functions.
     For PyBullet tasks start workers with one thread each (``dask worker ADDRESS --nthreads 1``) or
@@ -411,8 +461,15 @@ class DaskExecutor(Executor):
             self.client.close()
             raise
         self.slots = max(1, nthreads)
-        self.max_in_flight = _check_in_flight(max_in_flight, IN_FLIGHT_PER_SLOT * self.slots)
+        self._fixed_in_flight = max_in_flight is not None
+        self.max_in_flight = _check_in_flight(max_in_flight, DASK_IN_FLIGHT_PER_SLOT * self.slots)
         self._outstanding: set = set()
+
+    def _refresh_slots(self) -> None:
+        """Re-count the cluster's threads (workers may have joined since connecting)."""
+        self.slots = max(1, sum(self.client.nthreads().values()))
+        if not self._fixed_in_flight:
+            self.max_in_flight = max(2, DASK_IN_FLIGHT_PER_SLOT * self.slots)
 
     def describe(self) -> str:
         return f"dask({self.address})"
@@ -421,31 +478,42 @@ class DaskExecutor(Executor):
         from distributed import as_completed
 
         client = self.client
+        self._refresh_slots()
         it = iter(tasks)
         prefix = f"vgrasp-{namespace}-" if namespace else "vgrasp-"
-        ac = as_completed(loop=client.loop)
+        ac = as_completed(loop=client.loop, with_results=True)
         outstanding = self._outstanding
 
         def refill():
-            while len(outstanding) < self.max_in_flight:
+            # one client.map per refill: one graph message for many tasks (a submit per task costs
+            # a scheduler message each, measured ~2x the per-task overhead)
+            chunk = []
+            while len(outstanding) + len(chunk) < self.max_in_flight:
                 task = next(it, None)
                 if task is None:
-                    return
+                    break
+                chunk.append(task)
+            if not chunk:
+                return
+            keys = [prefix + t.key for t in chunk]
+            with _sigint_deferred():
                 if self.initializer is None:
-                    fut = client.submit(execute, task, key=prefix + task.key, pure=True)
+                    futs = client.map(execute, chunk, key=keys, pure=True)
                 else:
-                    fut = client.submit(_execute_initialized, self.initializer, self.initargs,
-                                        self._init_token, task, key=prefix + task.key, pure=True)
-                outstanding.add(fut)
-                ac.add(fut)
+                    futs = client.map(_execute_initialized, chunk, key=keys, pure=True,
+                                      initializer=self.initializer, initargs=self.initargs,
+                                      token=self._init_token)
+                outstanding.update(futs)
+                ac.update(futs)
 
         try:
             refill()
-            for fut in ac:
-                outstanding.discard(fut)
-                out = fut.result()
-                fut.release()
-                yield out
+            # batches(): every result that has arrived, fetched together (one round trip per batch)
+            for finished in ac.batches():
+                for fut, out in finished:
+                    outstanding.discard(fut)
+                    fut.release()
+                    yield out
                 refill()
         finally:
             if outstanding:
@@ -586,7 +654,8 @@ def run_tasks(store: RunStore, tasks: Sequence[Task], executor: Executor, *,
     TaskError
         A task raised and ``keep_going`` is false. Rows stored before stay stored.
     KeyboardInterrupt
-        Re-raised after the executor was aborted; rows stored before stay stored.
+        Re-raised after the executor stopped: queued tasks are cancelled, the tasks running in
+        pool workers finish and are stored too; every stored row stays.
     """
     t0 = time.perf_counter()
     tasks = list(tasks)
@@ -609,7 +678,7 @@ def run_tasks(store: RunStore, tasks: Sequence[Task], executor: Executor, *,
     if progress is not None:
         progress(done, total)
     computed, failed = 0, []
-    stream = executor.imap_unordered(todo, namespace=store.manifest_hash[:16])
+    stream = executor.imap_unordered(todo, namespace=store.manifest_hash[:DASK_KEY_HASH_CHARS])
     try:
         for out in stream:
             if out.error is not None:
@@ -626,7 +695,12 @@ def run_tasks(store: RunStore, tasks: Sequence[Task], executor: Executor, *,
                 progress(done, total)
     except KeyboardInterrupt:
         stream.close()
-        executor.abort()
+        # queued tasks are cancelled; tasks already running finish and are stored (a second
+        # Ctrl-C interrupts this wait)
+        for out in executor.stop():
+            if out.error is None:
+                store.put(out.key, out.value, started_at=out.started_at,
+                          finished_at=out.finished_at, duration_s=out.duration_s, worker=out.worker)
         raise
     finally:
         stream.close()

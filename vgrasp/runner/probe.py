@@ -74,6 +74,14 @@ def failing(message: str = "probe failure"):
     raise ValueError(message)
 
 
+def exit_worker(code: int = 1):
+    """End the calling process at once (``os._exit``): simulates a worker that dies mid-task.
+
+    Only for pool or Dask workers; in-process it would end the caller.
+    """
+    os._exit(code)
+
+
 def _open_sim():
     global _SIMS_OPENED
     from ..sim import Sim

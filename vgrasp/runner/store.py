@@ -39,18 +39,15 @@ import datetime as _dt
 import fcntl
 import hashlib
 import json
-import logging
 import os
 import socket
 import sqlite3
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping
 
 from ..errors import InputError
-
-log = logging.getLogger(__name__)
 
 #: Name of the database file inside a run's output folder.
 STORE_FILENAME = "results.sqlite"
@@ -286,6 +283,10 @@ class RunStore:
             tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         except sqlite3.DatabaseError as e:
             raise InputError(f"{path}: not a readable SQLite database ({e})") from None
+        if not tables:
+            conn.close()
+            raise InputError(f"{path}: empty store: its writer stopped while creating it; "
+                             "re-run the command to start the run")
         if not {"meta", "tasks", "results"} <= tables:
             conn.close()
             raise InputError(f"{path}: not a vgrasp results store (tables: {sorted(tables)})")
