@@ -45,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"vgrasp {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output folder or file that cannot be written, a full disk, ...
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"vgrasp {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"vgrasp {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -60,11 +60,11 @@ class SimConfig:
 
 
 @contextmanager
-def _c_stdout_to_stderr():
-    """Send C-level writes to stdout (fd 1) to stderr for a moment.
+def _c_stdout_silenced():
+    """Discard C-level writes to stdout (fd 1) for a moment.
 
-    PyBullet's C code prints ``pybullet build time ...`` / ``argv[0]=`` on stdout when it connects,
-    which would break ``--json`` output (exactly one JSON object on stdout).
+    PyBullet's C code prints ``argv[0]=`` on stdout when it connects, which would break ``--json``
+    output (exactly one JSON object on stdout).
     """
     try:
         fd_out = sys.__stdout__.fileno()
@@ -74,7 +74,9 @@ def _c_stdout_to_stderr():
     sys.__stdout__.flush()
     saved = os.dup(fd_out)
     try:
-        os.dup2(sys.__stderr__.fileno(), fd_out)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd_out)
+        os.close(devnull)
         yield
     finally:
         os.dup2(saved, fd_out)
@@ -90,7 +92,7 @@ class Sim:
     def __init__(self, config: SimConfig | None = None, *, gui: bool = False):
         self.config = config or SimConfig()
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        with _c_stdout_to_stderr():
+        with _c_stdout_silenced():
             self.client = BulletClient(connection_mode=mode)
         self._closed = False
         self.reset()
