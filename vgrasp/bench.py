@@ -36,6 +36,9 @@ TRACKING_HZ = 110.0
 #: Each measurement is repeated and the fastest repeat is reported: the minimum is the least
 #: disturbed by whatever else the machine runs.
 REPEATS = 3
+#: Times are this process's CPU time ("on one core"): another process competing for the cores
+#: then delays the benchmark without inflating its figures. Resolution is nanoseconds on Linux.
+_clock = time.process_time
 
 
 def demo_scene(sim: Sim) -> dict:
@@ -92,7 +95,7 @@ def bench_frame() -> dict:
             stream = StreamValidator()
             flt = FrameFilter(FilterConfig())
             steps = []
-            t0 = time.perf_counter()
+            t0 = _clock()
             for text in texts:
                 frame = stream.accept(orjson.loads(text), parse_v6_frame)
                 if frame is None:
@@ -104,7 +107,7 @@ def bench_frame() -> dict:
                     continue
                 steps.append(tracker.step(frame))
                 engine.step(frame)  # FSM, contact read-out, rules, attach/release
-            return time.perf_counter() - t0, len(texts), steps
+            return _clock() - t0, len(texts), steps
 
     def raw(steps_per_frame: list) -> float:
         with Sim(cfg) as sim:
@@ -121,10 +124,10 @@ def bench_frame() -> dict:
                 for hand in frame.hands:
                     body = tracker.body_for(hand)
                     body.drive(hand.palm_position, hand.palm2world, body.model.retarget(hand))
-                t = time.perf_counter()
+                t = _clock()
                 for _ in range(n):
                     step()
-                total += time.perf_counter() - t
+                total += _clock() - t
             return total
 
     best_pipe, best_raw, steps = np.inf, np.inf, None

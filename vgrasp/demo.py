@@ -76,6 +76,10 @@ def run_demo(out_dir, *, on_frame=None) -> dict:
         "realtime_factor": round(script.duration_s / wall, 2),
         "picture": str(path),
     })
+    # the full chain (issue 5 item 8): grasp the gun, map to the arm, 10 shots, the target picture
+    from .tasks.shooting import demo_chain
+
+    report["shooting"] = demo_chain(out)
     return report
 
 

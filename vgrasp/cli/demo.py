@@ -34,4 +34,6 @@ def run(args) -> int:
     print(f"physics hand tracking error: median {r['tracking_error_mm']['median']} mm, "
           f"p95 {r['tracking_error_mm']['p95']} mm; {r['realtime_factor']}× real time")
     print(f"picture: {r['picture']}")
+    for line in r["shooting"]["lines"]:
+        print(line)
     return 0

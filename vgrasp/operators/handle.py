@@ -12,9 +12,14 @@ bang-bang pulses of the stick planned from the perceived aim error (full deflect
 for large errors, shaped pulses at the fine level near the target), executed with signal-dependent noise
 (amplitude, direction) and scalar timing noise (hold durations), physiological tremor on the thumb (which
 the dead band swallows at rest), and the *move-and-wait* strategy of operators facing a delay (Ferrell
-1965): after each pulse the subject waits before judging its result. How much of the latency they wait
-out is learned over trials with the power law of practice; too short a wait makes them judge a stale
-picture and command a second pulse — an overshoot to correct.
+1965; Sheridan & Ferrell 1963): after each pulse the subject watches the (delayed) picture until they
+have **seen the move they commanded take effect** (the aim point moved by at least
+:data:`MOVE_SEEN_FRACTION` of the planned displacement — they know what they commanded, an efference
+copy) **and the aim point has then stood still** for their settle time (``still_s``, shortened by
+practice), and only then judge the new error. A subject who judged the picture at a fixed time after the
+pulse (the previous model: a learned fraction of the latency) saw a stale picture whenever the delay
+chain (stick latency + display delay + arm lag) was longer than the wait, and pushed again in the same
+direction — repeated overshoot and operations that ran into the time-out.
 """
 from __future__ import annotations
 
@@ -24,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .human import perceive
-from .motor import Tremor, ex_gaussian, min_jerk, practice_factor
+from .human import RECHECK_FACTOR, perceive
+from .motor import Tremor, believed_gain, ex_gaussian, min_jerk, practice_factor
 from .subject import Subject
 
 #: Quadrature points of a stick ramp (internal model of a pulse's displacement).
@@ -38,6 +43,15 @@ STICK_THROW_M = 0.010
 #: Signal-dependent noise on the deflection amplitude: SD = this × amplitude (Harris & Wolpert 1998;
 #: ~5 % force variability at moderate levels, e.g. Jones, Hamilton & Wolpert 2002).
 AMPLITUDE_NOISE = 0.05
+#: Move-and-wait: the commanded move counts as seen once the aim point moved by this fraction of the
+#: planned displacement (judgement: half the move, i.e. clearly under way).
+MOVE_SEEN_FRACTION = 0.5
+#: "Standing still": the seen aim point moved less than this over the settle window (m in the target
+#: plane). Judgement: 1 mm, below half an HMD pixel at 1.5 m (the smallest visible step is one pixel).
+STILL_M = 0.001
+#: If the move never shows (it drowned in the dead band or the noise) the subject judges anyway after
+#: this long from the pulse's end (s; judgement: about twice the longest delay chain).
+WATCH_TIMEOUT_S = 1.5
 
 
 @dataclass(frozen=True)
@@ -169,8 +183,10 @@ class HandleOperator:
         self.floor = float(perception_floor_m)
         self.tf = practice_factor(self.n, s.practice_b, s.practice_floor)
         self.nf = practice_factor(self.n, s.noise_practice_b, s.noise_practice_floor)
-        # fraction of the latency waited out: learned toward 1 with the practice law
-        self.wait_fraction = 1.0 - (1.0 - s.latency_wait_initial) * practice_factor(self.n, s.practice_b, 0.0)
+        self.still_s = self.tf * s.still_s
+        self.gain = believed_gain(self.n, s.gain_log_error, s.practice_b)  # believed / true stick speed
+        self._watch: deque = deque()
+        self._viewed = 0.0
         self.level = 0
         self.amp = 0.0
         self.direction = np.zeros(2)
@@ -208,11 +224,17 @@ class HandleOperator:
         if st == "plan" and t >= self.until:
             self._plan(t, seen_error_uv)
         elif st == "push" and t >= self.until:
-            wait = self.wait_fraction * self.pad.latency_s + self._rt(s.correction_mu_s * self.tf)
-            self._set_state("plan", t, t + wait)
+            self._set_state("watch", t, t + WATCH_TIMEOUT_S)
+            self._watch.clear()
+            self._seen_move = False
+        if self.state == "watch" and seen_error_uv is not None:
+            if self._watched(t, seen_error_uv):
+                self._viewed = self.still_s if self._seen_move else 0.0
+                self._set_state("plan", t, t + self._rt(s.correction_mu_s * self.tf))
         elif st == "dwell" and t >= self.until:
-            e = perceive(self.rng, seen_error_uv, self.floor, s.perception_weber, self.noisy)
-            if float(np.linalg.norm(e)) <= 1.5 * s.aim_tolerance_m:
+            e = perceive(self.rng, seen_error_uv, self.floor, s.perception_weber, self.noisy,
+                         view_s=self.tf * s.dwell_s)
+            if float(np.linalg.norm(e)) <= RECHECK_FACTOR * s.aim_tolerance_m:
                 self._set_state("press", t, t + self.tf * s.keypress_s)
             else:
                 self._plan(t, seen_error_uv)
@@ -225,9 +247,29 @@ class HandleOperator:
         fire, self.fire = self.fire, False
         return StickInput(float(d[0]), float(d[1]), self.level, fire)
 
+    def _watched(self, t: float, e_seen) -> bool:
+        """Move-and-wait: True once the commanded move was seen and the aim point then stood still for
+        ``still_s`` (or the watch timed out)."""
+        e = np.asarray(e_seen, dtype=float)
+        if not self._seen_move:
+            moved = float(np.linalg.norm(e - self.e_plan))
+            self._seen_move = moved >= MOVE_SEEN_FRACTION * self.d_plan
+            if not self._seen_move:
+                return t >= self.until
+        w = self._watch
+        w.append((t, e))
+        while w and w[0][0] < t - self.still_s - 1e-12:
+            w.popleft()
+        if t - w[0][0] < self.still_s - 0.5 / self.rate_hz:
+            return t >= self.until
+        pts = np.array([x for _, x in w])
+        spread = float(np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))
+        return spread <= STILL_M / 2 or t >= self.until
+
     def _plan(self, t: float, seen_error_uv) -> None:
         s = self.s
-        e = perceive(self.rng, seen_error_uv, self.floor, s.perception_weber, self.noisy)
+        e = perceive(self.rng, seen_error_uv, self.floor, s.perception_weber, self.noisy, view_s=self._viewed)
+        self._viewed = 0.0
         dist = float(np.linalg.norm(e))
         if dist <= s.aim_tolerance_m:
             self._set_state("dwell", t, t + self.tf * s.dwell_s)
@@ -235,7 +277,7 @@ class HandleOperator:
         Tr = self.tf * s.thumb_move_s
         full_ramp = 2 * Tr * self._ramp_mean(1.0)
         level = 0 if dist / self.pad.speed(0) <= LEVEL_SWITCH_S else 1
-        v = self.pad.speed(level)
+        v = self.pad.speed(level) * self.gain  # the speed the subject believes the level has
         if dist / v >= full_ramp:  # full deflection, held
             amp, hold = 1.0, (dist / v - full_ramp)
         else:  # a shaped tap: the amplitude whose two ramps cover the distance (bisection on the model)
@@ -254,6 +296,7 @@ class HandleOperator:
             direction = np.array([c * direction[0] - sn * direction[1], sn * direction[0] + c * direction[1]])
             amp = min(1.0, max(0.0, amp * (1 + AMPLITUDE_NOISE * self.nf * self.rng.standard_normal())))
             hold = max(0.0, hold * (1 + s.timing_cv * self.nf * self.rng.standard_normal()))
+        self.e_plan, self.d_plan = np.asarray(seen_error_uv, dtype=float).copy(), dist
         self.level, self.amp, self.direction = level, amp, direction
         self.t_pulse0, self.T_ramp, self.T_hold = t, Tr, hold
         self._set_state("push", t, t + 2 * Tr + hold)

@@ -41,27 +41,37 @@ from scipy.spatial.transform import Rotation
 
 from ..hand.model import HandModel
 from ..leap.frame import HandFrame
-from .motor import (Tremor, ex_gaussian, min_jerk, practice_factor, primary_duration,
+from .motor import (Tremor, believed_gain, ex_gaussian, min_jerk, practice_factor, primary_duration,
                     submovement_endpoint_error)
 from .subject import Subject
 
 # --- hand postures (rad; per finger abd, flex1, flex2, flex3; thumb first), default hand's parametrisation
-#: Relaxed open hand during the reach (slight flexion, as a resting hand; Leap's own open-hand frames).
-OPEN_POSTURE = np.radians([[-5, -10, 5, 5], [0, 5, 5, 5], [0, 5, 5, 5], [0, 5, 5, 5], [0, 5, 5, 5]])
-#: Pistol grip: thumb, middle, ring and pinky wrapped round the grip (the power-grasp angles of the
-#: shared grab recording, :data:`vgrasp.operators.scripted.POWER_GRASP`), the index resting on the trigger.
+#: Open hand during the reach: the scripted reach's open pose (every joint 0, the pose the engine test's
+#: power grasp closes from). Checked by forward kinematics (palm frame: x = y × z, y = normal, z = fingers):
+#: the thumb tip sits at x = −66 mm, y = +48 mm, z = +19 mm — 66 mm to the radial side, clear of the
+#: 30-mm-wide grip the hand comes down on. (The earlier 40° abduction put the tip 16 mm behind the palm
+#: plane, which only matters for a sideways approach.)
+OPEN_POSTURE = np.zeros((5, 4))
+#: The grip: thumb, middle, ring and pinky closed round the top of the grip (the power-grasp angles of the
+#: shared grab recording, :data:`vgrasp.operators.scripted.POWER_GRASP`), the index only half closed (its
+#: flexion sum 60°, below the trigger recogniser's re-arm level) so its curl can be the trigger gesture.
 GRIP_POSTURE = np.radians([[-5, -31, 6, 6], [-5, 20, 25, 15], [2, 41, 57, 57], [-1, 42, 53, 53], [4, 42, 50, 50]])
 #: The trigger pulled: the index curled (index flexion sum 155° against 60° on the grip).
 TRIGGER_POSTURE = GRIP_POSTURE.copy()
 TRIGGER_POSTURE[1] = np.radians([-5, 45, 65, 45])
 #: Direction of the trigger-induced palm displacement in the palm frame (x = palm y × z, y = palm normal,
-#: z = fingers). For a right hand in the pistol pose palm x points down and the normal to the left, so
-#: (0.8, 0.6, 0) is "low and to the left" — the classic trigger-jerk pattern of a right-handed shooter
-#: (US Army FM 3-23.35, shot-group analysis). Direction spread: :data:`TRIGGER_DIRECTION_SD`.
-TRIGGER_DIRECTION_PALM = np.array([0.8, 0.6, 0.0])
+#: z = fingers). The index curl drags the palm toward its flexion side (the palm normal) and the radial
+#: (thumb) side, which is palm −x for a right hand: (−0.8, 0.6, 0). In the task's palm-down grip (palm x
+#: = world right, normal = down) that is "low and to the left" through eq 11 — the classic trigger-jerk
+#: pattern of a right-handed shooter (US Army FM 3-23.35, shot-group analysis). Direction spread:
+#: :data:`TRIGGER_DIRECTION_SD`.
+TRIGGER_DIRECTION_PALM = np.array([-0.8, 0.6, 0.0])
 TRIGGER_DIRECTION_SD = 0.35
 #: Shot-to-shot variation of the trigger disturbance's magnitude (CV).
 TRIGGER_MAGNITUDE_CV = 0.3
+#: Duration of the final approach along the grasp direction (s), within the 0.2–0.4 s deceleration
+#: phase of prehension (Jeannerod 1984).
+APPROACH_S = 0.3
 #: After this long without the engine's attach the hand opens and reaches again (s).
 GRASP_TIMEOUT_S = 1.0
 #: Target width (m) of the reach to the gun in Fitts' law: the palm must land within ~2 cm of the grip.
@@ -69,6 +79,9 @@ GRASP_WIDTH_M = 0.02
 #: After the dwell, a perceived error up to this multiple of the tolerance is still accepted (the
 #: subject does not restart the aim for a drift they barely see).
 RECHECK_FACTOR = 1.5
+#: One look at the target (s): a typical fixation lasts 200–300 ms (Rayner 1998); watching a still picture
+#: for longer averages independent looks (:func:`perceive`).
+FIXATION_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -102,6 +115,8 @@ class GestureScene:
     aim_to_hand : (3, 2) the subject's internal model of the mapping: the hand displacement (world m)
         that moves the aim point by one metre along the target's u and v axes.
     perception_floor_m : SD floor of the perceived aim error (m in the target plane).
+    approach : (3,) world m, the pre-grasp offset: the reach ends at ``grasp_position + approach`` and the
+        hand then comes in along ``−approach`` (the approach phase of prehension) before closing.
     """
 
     rest_position: np.ndarray
@@ -110,9 +125,11 @@ class GestureScene:
     grasp_rotation: np.ndarray
     aim_to_hand: np.ndarray
     perception_floor_m: float
+    approach: np.ndarray = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         for name, shape in (("rest_position", (3,)), ("grasp_position", (3,)), ("rest_rotation", (3, 3)),
+                            ("approach", (3,)),
                             ("grasp_rotation", (3, 3)), ("aim_to_hand", (3, 2))):
             a = np.asarray(getattr(self, name), dtype=float)
             if a.shape != shape or not np.all(np.isfinite(a)):
@@ -122,12 +139,16 @@ class GestureScene:
             raise ValueError(f"perception_floor_m must be >= 0, got {self.perception_floor_m}")
 
 
-def perceive(rng: np.random.Generator, error_uv, floor_m: float, weber: float, noisy: bool = True) -> np.ndarray:
-    """The subject's estimate of a seen aim error (2,) m: SD = floor + weber·|e| per axis."""
+def perceive(rng: np.random.Generator, error_uv, floor_m: float, weber: float, noisy: bool = True,
+             view_s: float = 0.0) -> np.ndarray:
+    """The subject's estimate of a seen aim error (2,) m: SD = (floor + weber·|e|) per axis for one look
+    (one fixation, :data:`FIXATION_S`); a still picture watched for ``view_s`` seconds gives
+    ``view_s / FIXATION_S`` independent looks, averaged (SD / √n, at least one look)."""
     e = np.asarray(error_uv, dtype=float)
     if not noisy:
         return e.copy()
-    sd = floor_m + weber * float(np.linalg.norm(e))
+    looks = max(1.0, float(view_s) / FIXATION_S)
+    sd = (floor_m + weber * float(np.linalg.norm(e))) / math.sqrt(looks)
     return e + sd * rng.standard_normal(2)
 
 
@@ -179,6 +200,7 @@ class GestureOperator:
         self.log = []
         self.k_noise = self.s.noise_k_s * self._noise_factor()
         self.tf = self._time_factor()
+        self.gain = believed_gain(self.n, self.s.gain_log_error, self.s.practice_b)  # believed / true mapping gain
         self.p_base = scene.rest_position.copy()  # palm position where the current submovement started
         self.disp = np.zeros(3)
         self.t_move0, self.T_move = t0, 1.0
@@ -225,10 +247,9 @@ class GestureOperator:
         D = float(np.linalg.norm(sc.grasp_position - p0))
         T = self.tf * (s.fitts_a_s + s.fitts_b_s_per_bit * math.log2(D / GRASP_WIDTH_M + 1.0))
         T = max(T, s.sub_min_s)
-        end = sc.grasp_position.copy()
+        end = sc.grasp_position + sc.approach
         if self.noisy:
-            end += submovement_endpoint_error(self.rng, sc.grasp_position - p0, T, self.k_noise,
-                                              s.perpendicular_ratio)
+            end = end + submovement_endpoint_error(self.rng, end - p0, T, self.k_noise, s.perpendicular_ratio)
         self._start_move(t, end, T, rotation_to=sc.grasp_rotation)
         self._start_fingers(t, OPEN_POSTURE, T)
         self._set_state("reach", t, t + T)
@@ -263,6 +284,13 @@ class GestureOperator:
         if st == "react" and t >= self.until:
             self._reach(t)
         elif st == "reach" and t >= self.until:
+            T = self.tf * APPROACH_S if np.any(sc.approach) else 0.0
+            end = sc.grasp_position.copy()
+            if self.noisy and T > 0:
+                end += submovement_endpoint_error(self.rng, -sc.approach, T, self.k_noise, s.perpendicular_ratio)
+            self._start_move(t, end, max(T, 1e-6))
+            self._set_state("approach", t, t + T)
+        elif st == "approach" and t >= self.until:
             self._start_fingers(t, GRIP_POSTURE, self.tf * s.close_s)
             self._set_state("close", t, t + self.tf * s.close_s)
         elif st == "close" and t >= self.until:
@@ -278,7 +306,8 @@ class GestureOperator:
         elif st == "move" and t >= self.until:
             self._set_state("plan", t, t + self._rt(s.correction_mu_s * self.tf))
         elif st == "dwell" and t >= self.until and seen_error_uv is not None:
-            e = perceive(self.rng, seen_error_uv, sc.perception_floor_m, s.perception_weber, self.noisy)
+            e = perceive(self.rng, seen_error_uv, sc.perception_floor_m, s.perception_weber, self.noisy,
+                         view_s=self.tf * s.dwell_s)
             if float(np.linalg.norm(e)) <= RECHECK_FACTOR * s.aim_tolerance_m:
                 self._pull_trigger(t)
             else:
@@ -296,7 +325,7 @@ class GestureOperator:
         if dist <= s.aim_tolerance_m:
             self._set_state("dwell", t, t + self.tf * s.dwell_s)
             return
-        dh = sc.aim_to_hand @ (-e)  # hand displacement that cancels the perceived error
+        dh = sc.aim_to_hand @ (-e) / self.gain  # hand displacement that cancels it under the believed gain
         T = primary_duration(dist, s.aim_tolerance_m, self.k_noise, s.spread_ratio,
                              self.tf * s.sub_min_s, self.tf * s.sub_max_s)
         target = self._palm_clean(t) - self.trigger_vec * self.trigger_s + dh

@@ -156,6 +156,12 @@ def submovement_endpoint_error(rng: np.random.Generator, displacement, duration:
     return noise
 
 
+def believed_gain(n: int, log_error: float, exponent: float) -> float:
+    """The subject's belief of a control gain relative to the true one on trial ``n``: ``exp(log_error ·
+    n^(−b))`` — the trial-1 misestimate adapted away with the power law of practice (asymptote: exact)."""
+    return float(math.exp(log_error * practice_factor(n, exponent, 0.0)))
+
+
 def practice_factor(n: int, exponent: float, asymptote: float) -> float:
     """Power law of practice with an asymptote (Newell & Rosenbloom 1981): the factor on trial ``n``
     (1-based) relative to trial 1, ``f + (1 − f)·n^(−b)``; 1 on the first trial, → ``f`` with practice."""

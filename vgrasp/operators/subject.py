@@ -72,9 +72,15 @@ class Population:
     stick_direction_sd_rad: LogNormal = LogNormal(0.08, 0.3)
     #    button press (keystroke operator K ≈ 0.2 s, Card, Moran & Newell 1980)
     keypress_s: LogNormal = LogNormal(0.2, 0.2)
-    #    how much of the handle's latency the subject waits out before judging a move, on trial 1
-    #    (move-and-wait under delay, Ferrell 1965); learned toward 1 with the practice law
-    latency_wait_initial: Normal = Normal(0.3, 0.15, 0.0, 1.0)
+    #    move-and-wait under delay (Ferrell 1965): after a stick pulse the subject waits until the moved
+    #    aim point has been seen to stand still this long before judging it (a settle check of a few
+    #    hundred ms; judgement within the 0.2-0.5 s visual verification times of Carlton 1981); on trial 1,
+    #    shortened with the practice law
+    still_s: LogNormal = LogNormal(0.25, 0.3)
+    # -- both modes: the subject's internal model of the novel control-display gain (hand or stick → aim
+    #    point) is off at first: log of believed/true gain ~ N(0, 0.25) on trial 1, adapted away with the
+    #    practice law (visuomotor gain adaptation, Krakauer et al. 2000; SD a judgement)
+    gain_log_error: Normal = Normal(0.0, 0.25, -0.7, 0.7)
 
     def __post_init__(self):
         for f in fields(self):
@@ -131,7 +137,8 @@ class Subject:
     timing_cv: float
     stick_direction_sd_rad: float
     keypress_s: float
-    latency_wait_initial: float
+    still_s: float
+    gain_log_error: float
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -6,10 +6,13 @@ flange, the target paper). Both are :class:`~vgrasp.sim.Sim` s of their own.
 
 One operation (``operation index`` n of a subject in a mode), simulated time from the start signal:
 
-* **gesture** — the operator (:class:`~vgrasp.operators.human.GestureOperator`) reaches for the virtual
-  gun and closes the hand; the frames go through the :class:`~vgrasp.tracking.HandTracker` and the
+* **gesture** — the operator (:class:`~vgrasp.operators.human.GestureOperator`) reaches over the virtual
+  gun (upside down in a cradle, grip butt up), comes down on it from above and closes the power grasp;
+  the frames go through the :class:`~vgrasp.tracking.HandTracker` and the
   :class:`~vgrasp.engine.GraspEngine`, which must validate the grasp (attach). At attach the gun's pose
-  relative to the palm (``palm2gun``) carries over to the arm: the arm's gun is fixed at the flange with
+  relative to the palm (``palm2gun``, measured in physics) carries over to the arm and the hand world is
+  closed (it is only needed for the grasp: aiming moves the arm's gun, not the virtual one — a held gun
+  is never released in this task): the arm's gun is fixed at the flange with
   ``flange2gun = palm2gun``, the arm is placed so the barrel points at the start aim point, and the
   :class:`~vgrasp.arm.mapping.CartesianMapper` engages (incremental control, eq 11 axes, scale k, the
   clutch). From then on each frame's palm maps to a flange target, which the arm follows (IK, position
@@ -28,19 +31,19 @@ import math
 import time
 import tomllib
 from collections import deque
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from ..arm.dh import BAXTER_LEFT, rotation_error
+from ..arm.dh import BAXTER_LEFT, IKConfig, rotation_error
 from ..arm.mapping import CartesianMapper, MappingConfig
 from ..arm.pose import invert, pose_matrix
+from ..operators.scripted import TOP_GRASP_PALM2WORLD
 from ..operators.handle import Gamepad, GamepadConfig, HandleOperator
 from ..operators.human import GestureOperator, GestureScene, TrackingNoise
 from ..operators.subject import Population, subject_seed
 from ..sim.world import Sim, SimConfig
-from ..units import quat_to_mat
 from .target import Target, add_target_board, shoot
 
 MODES = ("gesture", "handle")
@@ -48,12 +51,21 @@ MODE_CODES = {"gesture": 1, "handle": 2}
 GRASPS = ("engine", "none")
 
 # --- geometry and numerics: judgement calls ------------------------------------------------------------
-#: The gun's grip frame in the palm frame for a pistol grip (palm axes: x = y × z, y = normal out of the
-#: palm, z = toward the fingers). Grip x (forward, along the barrel) = palm z, grip y = palm y, grip z (up
-#: the grip) = −palm x; the grip centre sits 3 cm out of the palm centre (palm half thickness 12 mm + the
-#: grip's half width 15 mm + a little squeeze room).
-PALM2GRIP_R = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])  # columns: grip x, y, z
-PALM2GRIP_OFFSET_M = 0.03
+#: The designed grasp of the gun, in the palm frame (palm axes: x = y × z, y = normal out of the palm, z =
+#: toward the fingers). The hand-side gun stands **upside down** (slide down in a cradle, grip butt up)
+#: under a palm-down hand, and the hand closes the scripted power grasp on the top of the grip — the grasp
+#: the engine demonstrably attaches on a standing cylinder (tests/test_engine.py), not a sideways pistol
+#: grip (whose approach knocked the gun off its rack). Gun axes in the palm frame: barrel (object x) =
+#: palm z (toward the fingers), object y = palm x, up the gun (object z) = palm y (out of the palm), so the
+#: butt faces the palm. Columns: object x, y, z in palm axes.
+PALM2OBJ_R = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+#: Where the power grasp encloses (palm frame, m): the centre of the space the fingers and thumb close
+#: round (tests/test_engine.py ``GRASP_CENTRE_PALM``); the grip centre goes there in palm x and z.
+GRASP_CENTRE_PALM = (0.0, 0.040, 0.028)
+#: Gap between the palm surface (its half thickness, 12 mm, from the palm centre) and the butt (m): the
+#: engine test's TOP_GAP.
+PALM_HALF_THICKNESS_M = 0.012
+BUTT_GAP_M = 0.003
 #: Gun orientation on the arm side: barrel (object x) along base −x, the grip's up (object z) along +z.
 #: With eq 11 the hand moving away from the user (world +y) moves the arm along base −x, so the target
 #: lies along −x and hand right/up = aim right/up.
@@ -62,16 +74,33 @@ ARM_GUN_R = np.diag([-1.0, -1.0, 1.0])
 #: values as :mod:`vgrasp.arm.dh`'s IK).
 TRACK_DAMPING = 0.01
 TRACK_ORIENTATION_WEIGHT = 0.3
-#: IK iterations per control tick (the target moves ≤ a few mm per tick; two steps converge to < 0.1 mm).
-TRACK_ITERATIONS = 2
-#: Rest pose of the hand on the hand side: palm 18 cm above the device, palm down (world), fingers away.
-HAND_REST_POSITION = (0.0, -0.05, 0.18)
-HAND_REST_ROTATION = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-#: Where the virtual gun waits on the hand side (object frame origin, world m), pointing away (+y).
-HAND_GUN_POSITION = (0.05, 0.12, 0.12)
-HAND_GUN_R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-#: The pedestal the virtual gun rests on: under the slide's front (object x ≥ this), clear of the grip.
-PEDESTAL_X_MIN = 0.09
+#: IK iterations per control tick (the target moves ≤ a few mm per tick). Measured on a 10 cm, 1.5 s
+#: minimum-jerk aim move: one iteration per tick keeps the aim point within 0.13 mm of the 240 Hz /
+#: 50-iteration reference, the same as two (docs/shooting.md "Speed").
+TRACK_ITERATIONS = 1
+#: Palm pose at the grasp on the hand side (world m): palm down, fingers along +y (the scripted
+#: :data:`~vgrasp.operators.scripted.TOP_GRASP_PALM2WORLD`), 25 cm above the hand world's floor.
+HAND_GRASP_POSITION = (0.0, 0.10, 0.25)
+#: Rest pose of the hand: 16 cm right of and 15 cm nearer than the grasp pose, same height, same
+#: orientation (a right hand waiting beside the stand; the reach rises over the gun, then comes down).
+HAND_REST_POSITION = (0.16, -0.05, 0.25)
+HAND_REST_ROTATION = TOP_GRASP_PALM2WORLD
+#: Pre-grasp rise (m): the reach ends this far above the grasp pose and the hand comes straight down
+#: (the scripted reach's approach from above; 8 cm clears the grip's top with the open fingers).
+APPROACH_M = 0.08
+#: The cradle the upside-down gun rests in (static boxes): a base under the slide and two side rails
+#: RAIL_HEIGHT_M high, RAIL_WIDTH_M wide, CRADLE_CLEARANCE_M beside the slide (they keep it upright; the
+#: grip, 88 mm above the slide's bottom, is far from them). The slide is the part above SLIDE_Z_M in the
+#: object frame. RACK_SETTLE_STEPS (0.1 s) let the gun settle before the hand comes: measured, the gun then
+#: drifts 6 µm over the next second (1 mm without settling, 0 after 60 steps).
+SLIDE_Z_M = 0.088
+RAIL_HEIGHT_M = 0.012
+RAIL_WIDTH_M = 0.01
+CRADLE_CLEARANCE_M = 0.001
+RACK_SETTLE_STEPS = 24
+#: IK for placing the arm at an operation's start pose: many seeded restarts (a cold solve, once per
+#: operation; the default 8 restarts missed some start poses of the Baxter arm with the gun).
+MOUNT_IK = IKConfig(restarts=48)
 #: Trigger recogniser thresholds on the index flexion sum (rad): grip posture 60°, pulled 155°.
 TRIGGER_FIRE_RAD = math.radians(120.0)
 TRIGGER_REARM_RAD = math.radians(95.0)
@@ -94,19 +123,27 @@ class ShootingConfig:
     start_offset_min_m, start_offset_max_m : distance of the start aim point from the target centre
         (uniform, uniform direction); the operator must bring the aim over. Judgement: 6–15 cm.
     home_muzzle : the home muzzle position in the arm base frame (m): reachable by the Baxter arm with
-        the gun pointing along −x.
+        the gun pointing along −x (measured: IK succeeds at the home aim and ±15 cm around it).
     rate_hz : tracking / control rate (a Leap's 110 Hz).
     visual_delay_s : stereo camera → HMD display latency before the subject sees the scene (judgement,
         0.1 s for a video see-through HMD).
     hmd_pixel_rad : angular size of one HMD pixel (Oculus CV1: 1080 × 1200 per eye over ~94° → ~1.5 mrad).
-    viewing_distance_m : camera to target (m): the perception floor is one pixel at that distance.
+    viewing_distance_m : camera to target (m).
+    localisation_sd_px : SD of one look's estimate of where the aim point lies, in HMD pixels — the
+        perception floor is this many pixels at the viewing distance. Position (vernier) judgements are
+        hyperacute, finer than the receptor or pixel grid (Westheimer 1975); with anti-aliased rendering a
+        sub-pixel floor is the judgement: 0.5 px.
     gesture_latency_s : hand → arm command latency of the gesture mode (Leap pipeline + mapping; judgement
         0.05 s; the handle's latency is ``gamepad.latency_s``).
     max_operation_s : an operation without a shot by then ends as a miss (ring 0).
     grasp : "engine" (the engine must validate the grasp — the protocol) or "none" (the operation starts
         with the gun at the flange in the nominal grip and the hand already aiming; for testing the aiming
         chain).
-    arm_solver_iterations : PyBullet solver iterations of the arm world (the arm has no contacts).
+    arm_solver_iterations : PyBullet solver iterations of the arm world (the arm has no contacts; 240 Hz
+        steps kept: stepping it at the 110 Hz control rate moved the aim point up to 2.7 mm from the
+        240 Hz / 50-iteration reference on a 10 cm move, 20 iterations at 240 Hz 0.13 mm — measured,
+        docs/shooting.md "Speed").
+    hand_solver_iterations : solver iterations of the hand world (the grasp phase; PyBullet's 50).
     """
 
     subjects: int = 15
@@ -116,16 +153,18 @@ class ShootingConfig:
     target_distance_m: float = 1.0
     start_offset_min_m: float = 0.06
     start_offset_max_m: float = 0.15
-    home_muzzle: tuple = (0.45, 0.5, 0.3)
+    home_muzzle: tuple = (0.1, 0.2, 0.2)
     rate_hz: float = 110.0
     visual_delay_s: float = 0.1
     hmd_pixel_rad: float = 0.0015
     viewing_distance_m: float = 1.5
+    localisation_sd_px: float = 0.5
     gesture_latency_s: float = 0.05
     max_operation_s: float = 60.0
     grasp: str = "engine"
     hand_side: str = "right"
     arm_solver_iterations: int = 20
+    hand_solver_iterations: int = 50
     mapping: MappingConfig = field(default_factory=MappingConfig)
     gamepad: GamepadConfig = field(default_factory=GamepadConfig)
     population: Population = field(default_factory=Population)
@@ -134,7 +173,7 @@ class ShootingConfig:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        for name in ("subjects", "shots", "seed", "arm_solver_iterations"):
+        for name in ("subjects", "shots", "seed", "arm_solver_iterations", "hand_solver_iterations"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (0 if name == "seed" else 1):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
@@ -143,7 +182,7 @@ class ShootingConfig:
             raise ValueError(f"modes must be a non-empty subset of {list(MODES)}, got {list(modes)}")
         set_(self, "modes", modes)
         for name in ("target_distance_m", "start_offset_max_m", "rate_hz", "viewing_distance_m",
-                     "max_operation_s", "hmd_pixel_rad"):
+                     "max_operation_s", "hmd_pixel_rad", "localisation_sd_px"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -212,8 +251,9 @@ class ShootingConfig:
 
     @property
     def perception_floor_m(self) -> float:
-        """SD floor of the perceived aim error: one HMD pixel at the viewing distance (m)."""
-        return self.hmd_pixel_rad * self.viewing_distance_m
+        """SD floor of one look's perceived aim error: ``localisation_sd_px`` HMD pixels at the viewing
+        distance (m)."""
+        return self.localisation_sd_px * self.hmd_pixel_rad * self.viewing_distance_m
 
 
 # --- the trigger recogniser -------------------------------------------------------------------------------
@@ -244,16 +284,33 @@ class TriggerDetector:
 
 # --- the arm side ------------------------------------------------------------------------------------------
 def nominal_palm2obj(tool) -> np.ndarray:
-    """The gun's object frame in the palm frame for the designed pistol grip (4×4)."""
-    P2G = np.eye(4)
-    P2G[:3, :3] = PALM2GRIP_R
-    P2G[:3, 3] = [0.0, PALM2GRIP_OFFSET_M, 0.0]
-    O2G = pose_matrix(tool.grip_position, tool.grip_orientation)  # grip frame in the object frame
-    return P2G @ invert(O2G)
+    """The gun's object frame in the palm frame for the designed grasp (4×4, m): :data:`PALM2OBJ_R`, the grip
+    centre (``tool.grip_position``) at :data:`GRASP_CENTRE_PALM` in palm x and z, the butt (object z = 0)
+    :data:`BUTT_GAP_M` beyond the palm surface."""
+    g = PALM2OBJ_R @ np.asarray(tool.grip_position, dtype=float)
+    T = np.eye(4)
+    T[:3, :3] = PALM2OBJ_R
+    T[:3, 3] = [GRASP_CENTRE_PALM[0] - g[0], PALM_HALF_THICKNESS_M + BUTT_GAP_M, GRASP_CENTRE_PALM[2] - g[2]]
+    return T
+
+
+def grasp_palm_pose() -> tuple[np.ndarray, np.ndarray]:
+    """The hand side's grasp palm pose: (position (3,) m, palm2world (3, 3))."""
+    return np.asarray(HAND_GRASP_POSITION, dtype=float), np.asarray(TOP_GRASP_PALM2WORLD, dtype=float)
 
 
 class ArmScene:
     """The arm side: Baxter left arm (base at the world origin), the target, and the gun at the flange."""
+
+    @staticmethod
+    def tool_spec():
+        """The gun's ``[tool]`` (muzzle, barrel axis, grip frame)."""
+        from ..objects import resolve_object
+
+        spec = resolve_object("gun")
+        if spec.tool is None:
+            raise ValueError("the gun spec has no [tool] (muzzle, barrel axis, grip frame)")
+        return spec.tool
 
     def __init__(self, config: ShootingConfig, sim: Sim | None = None):
         from ..arm.body import ArmBody
@@ -295,7 +352,7 @@ class ArmScene:
         G[:3, :3] = ARM_GUN_R
         G[:3, 3] = muzzle - ARM_GUN_R @ self.muzzle_obj
         F = G @ invert(self.flange2obj)
-        res = self.chain.ik(F, None, rng=np.random.default_rng(0))
+        res = self.chain.ik(F, None, config=MOUNT_IK, rng=np.random.default_rng(0))
         self.q_cmd = res.q.copy()
         self.arm.reset(res.q)
         self._constraint = self.arm.attach(self.gun.body_id, self.flange2obj @ self._obj2com)
@@ -320,6 +377,11 @@ class ArmScene:
     def gun_pose(self) -> np.ndarray:
         pos, quat = self.gun.pose()
         return pose_matrix(pos, quat)
+
+    def flange2obj_measured(self) -> np.ndarray:
+        """The gun's object frame in the flange frame as the physics has it now (4×4): FK of the arm's
+        measured joint angles against the gun body's pose."""
+        return invert(self.chain.fk(self.arm.joint_angles())) @ self.gun_pose()
 
     def muzzle_ray(self) -> tuple[np.ndarray, np.ndarray]:
         G = self.gun_pose()
@@ -384,7 +446,11 @@ class _Seen:
 
 # --- the hand side (gesture mode with the grasp engine) ------------------------------------------------------
 class HandScene:
-    """The operator's virtual hand, the virtual gun on a pedestal, the tracker and the grasp engine."""
+    """The operator's virtual hand, the virtual gun upside down in its cradle, the tracker and the engine.
+
+    The gun stands where the designed grasp (:func:`nominal_palm2obj`) puts it under the grasp palm pose
+    (:func:`grasp_palm_pose`); whether the hand really holds it is the engine's decision.
+    """
 
     def __init__(self, config: ShootingConfig, model):
         from ..config import GraspConfig
@@ -394,20 +460,26 @@ class HandScene:
         from ..tracking import HandTracker
         from ..units import mat_to_quat
 
-        self.sim = Sim()
+        self.sim = Sim(SimConfig(solver_iterations=config.hand_solver_iterations))
         spec = resolve_object("gun")
-        geo = ObjectGeometry.from_spec(spec)
-        v = np.asarray(geo.mesh.vertices)
-        front = v[v[:, 0] >= PEDESTAL_X_MIN]
-        pos = np.asarray(HAND_GUN_POSITION)
-        self.gun = load_object(self.sim, spec, position=pos, orientation=mat_to_quat(HAND_GUN_R))
-        # pedestal: a static box under the slide's front, its top at the lowest point there
-        lo = HAND_GUN_R @ front.min(axis=0) + pos
-        hi = HAND_GUN_R @ front.max(axis=0) + pos
-        box_lo, box_hi = np.minimum(lo, hi), np.maximum(lo, hi)
-        top = float(front[:, 2].min()) + pos[2]
-        half = [(box_hi[0] - box_lo[0]) / 2, (box_hi[1] - box_lo[1]) / 2, top / 2]
-        self.sim.add_box(half, [(box_hi[0] + box_lo[0]) / 2, (box_hi[1] + box_lo[1]) / 2, top / 2])
+        v = np.asarray(ObjectGeometry.from_spec(spec).mesh.vertices)
+        gp, gR = grasp_palm_pose()
+        P = np.eye(4)
+        P[:3, :3], P[:3, 3] = gR, gp
+        G = P @ nominal_palm2obj(spec.tool)
+        self.gun = load_object(self.sim, spec, position=G[:3, 3], orientation=mat_to_quat(G[:3, :3]))
+        # the cradle: a base under the slide, two rails along its sides (world axis-aligned: the designed
+        # grasp and the palm pose are axis permutations)
+        slide = (G[:3, :3] @ v[v[:, 2] >= SLIDE_Z_M].T).T + G[:3, 3]
+        lo, hi = slide.min(axis=0), slide.max(axis=0)
+        bottom = float(lo[2])
+        cx, cy = (hi[0] + lo[0]) / 2, (hi[1] + lo[1]) / 2
+        half_x, half_y = (hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2
+        self.sim.add_box([half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M, half_y, bottom / 2], [cx, cy, bottom / 2])
+        for side in (-1.0, 1.0):
+            x = cx + side * (half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M / 2)
+            self.sim.add_box([RAIL_WIDTH_M / 2, half_y, RAIL_HEIGHT_M / 2], [x, cy, bottom + RAIL_HEIGHT_M / 2])
+        self.sim.step(RACK_SETTLE_STEPS)
         self.tracker = HandTracker(self.sim, lambda h: model, sides=(model.side,))
         gcfg = GraspConfig(**config.engine) if config.engine else GraspConfig()
         self.engine = GraspEngine(self.tracker, gcfg)
@@ -415,17 +487,13 @@ class HandScene:
         self.engine.register_object(self.gun.body_id, ObjectProps(mass=self.gun.mass, friction=m.friction,
                                                                   material=m.name))
         self.side = model.side
-        self.gun_pose0 = (pos, mat_to_quat(HAND_GUN_R))
-
-    def grasp_palm_pose(self, palm2obj) -> tuple[np.ndarray, np.ndarray]:
-        """Palm (position, palm2world) that holds the waiting gun with ``palm2obj``."""
-        G = pose_matrix(*self.gun_pose0)
-        P = G @ invert(palm2obj)
-        return P[:3, 3].copy(), P[:3, :3].copy()
+        self.gun_pose0 = self.gun.pose()
+        self.events: list = []
 
     def step(self, frame) -> bool:
+        """Track one frame, run the engine; True while the engine holds the gun."""
         self.tracker.step(frame)
-        self.engine.step(frame)
+        self.events += self.engine.step(frame)
         return self.engine.held(self.side) == self.gun.body_id
 
     def palm2obj(self) -> np.ndarray:
@@ -453,7 +521,8 @@ def trial_rng(config: ShootingConfig, subject: int, mode: str) -> np.random.Gene
     return np.random.default_rng(np.random.SeedSequence([config.seed, subject, MODE_CODES[mode]]))
 
 
-def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = True, subject_params=None) -> dict:
+def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = True, subject_params=None,
+              trace: list | None = None) -> dict:
     """All operations of one subject in one mode. Returns ``{"subject", "mode", "shots": [record...],
     "sim_time_s", "wall_s", "subject_params"}``; a record is ``{subject, mode, index, time_s, ring,
     hit_x, hit_y, on_board, grasp_s, corrections, offset_m}`` (hit point in the target plane, m)."""
@@ -480,7 +549,7 @@ def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = 
             op = GestureOperator(params, model, rng, rate_hz=config.rate_hz, noise=config.tracking_noise,
                                  noisy=noisy)
             for i in range(config.shots):
-                rec = _gesture_operation(config, arm, op, model, offsets[i])
+                rec = _gesture_operation(config, arm, op, model, offsets[i], trace)
                 shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
                 sim_time += rec["time_s"]
     finally:
@@ -544,7 +613,8 @@ def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator,
             return _result(k * dt, None, None, 0, offset)
 
 
-def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperator, model, offset) -> dict:
+def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperator, model, offset,
+                       trace: list | None = None) -> dict:
     from ..leap.frame import Frame
 
     dt = 1.0 / config.rate_hz
@@ -552,24 +622,22 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
     hand = HandScene(config, model) if engine_grasp else None
     try:
         palm2obj_nominal = nominal_palm2obj(arm.tool)
-        if engine_grasp:
-            grasp_p, grasp_R = hand.grasp_palm_pose(palm2obj_nominal)
-        else:
-            grasp_p = np.asarray(HAND_GUN_POSITION) - HAND_GUN_R @ invert(palm2obj_nominal)[:3, 3]
-            grasp_R = HAND_GUN_R @ invert(palm2obj_nominal)[:3, :3]
+        grasp_p, grasp_R = grasp_palm_pose()
         mapper = CartesianMapper(config.mapping)
         W = config.mapping.axis_matrix_world
         uv_base = np.stack([arm.target.u, arm.target.v], axis=1)  # base = world on the arm side
         aim_to_hand = W.T @ uv_base / config.mapping.scale
         scene = GestureScene(HAND_REST_POSITION if engine_grasp else grasp_p,
                              HAND_REST_ROTATION if engine_grasp else grasp_R,
-                             grasp_p, grasp_R, aim_to_hand, config.perception_floor_m)
+                             grasp_p, grasp_R, aim_to_hand, config.perception_floor_m,
+                             approach=np.array([0.0, 0.0, APPROACH_M]))
         op.begin(scene, 0.0, holding=not engine_grasp)
         trig = TriggerDetector(model)
         seen = _Seen(config.visual_delay_s)
         delay = _Delay(config.gesture_latency_s)
         held = False
         grasp_s = None
+        grasp_info = None
         t0 = arm.sim.time_s
         k = 0
         while True:
@@ -577,19 +645,28 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
             if held:
                 seen.push(t, arm.aim_error())
             hf = op.tick(t, seen.at(t) if held else None, held)
-            frame = Frame(timestamp=t, frame_id=k, hands=(hf,))
-            now_held = hand.step(frame) if engine_grasp else True
-            if now_held and not held:
-                p2o = hand.palm2obj() if engine_grasp else palm2obj_nominal
-                arm.mount(p2o, offset)
-                mapper.engage(hf.palm_position, arm.chain.fk(arm.q_cmd))
-                delay = _Delay(config.gesture_latency_s)
-                seen = _Seen(config.visual_delay_s)
-                seen.push(t, arm.aim_error())
-                grasp_s = t
-            elif held and not now_held:
-                mapper.disengage()
-            held = now_held
+            if not held:
+                frame = Frame(timestamp=t, frame_id=k, hands=(hf,))
+                if hand is None or hand.step(frame):
+                    # attached: the gun's pose relative to the palm carries over to the arm's flange
+                    p2o = hand.palm2obj() if hand is not None else palm2obj_nominal
+                    if hand is not None:
+                        attach = next(e for e in hand.events if e.kind == "attach")
+                        grasp_info = {"palm2obj": p2o, "explain": attach.explain}
+                        # the hand world is not needed while aiming: the grasp is held by the engine's
+                        # constraint and the arm carries the gun (see docs/shooting.md, "Speed")
+                        hand.close()
+                        hand = None
+                    arm.mount(p2o, offset)
+                    mapper.engage(hf.palm_position, arm.chain.fk(arm.q_cmd))
+                    delay = _Delay(config.gesture_latency_s)
+                    seen = _Seen(config.visual_delay_s)
+                    seen.push(t, arm.aim_error())
+                    grasp_s = t
+                    held = True
+                    if trace is not None:
+                        trace.append({"t": t, "grasp": grasp_info, "flange2obj_measured": arm.flange2obj_measured(),
+                                      "flange2obj": arm.flange2obj.copy(), "log": op.log})
             fired = trig.update(hf)
             if held:
                 res = mapper.update(hf.palm_position, hf.palm2world)
@@ -600,6 +677,8 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
             if fire:
                 shot = _fire(arm)
                 moves = sum(1 for _, s in op.log if s == "move")
+                if trace is not None and trace and trace[-1]["log"] is op.log:
+                    trace[-1]["aim_at_shot"] = arm.aim_error()
                 arm.flange2obj = None
                 return _result(t, shot, grasp_s, moves, offset)
             k += 1
@@ -612,6 +691,70 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
             hand.close()
 
 
+def run_trial_task(config: dict, subject: int, mode: str) -> dict:
+    """:func:`run_trial` from a config dict (:meth:`ShootingConfig.to_dict`) — the picklable runner task."""
+    return run_trial(ShootingConfig.from_dict(config), subject, mode)
+
+
+# --- the demo's full chain ------------------------------------------------------------------------------------------
+#: The demo's chain: one simulated subject, gesture mode, 10 operations, the protocol's seed.
+DEMO_SHOTS = 10
+
+
+def demo_chain(out_dir, *, seed: int = 1, shots: int = DEMO_SHOTS) -> dict:
+    """The full chain for ``vgrasp demo`` (issue 5 item 8): a simulated subject's virtual hand grasps the
+    gun (the engine must attach it), the grasp carries to the Baxter arm's flange, the hand aims through
+    the eq 11 mapping and fires ``shots`` times by the index-curl trigger gesture. Writes
+    ``shooting_target.png`` (every hit) into ``out_dir``.
+
+    Returns ``{"mode", "shots", "attached": [bool], "attach_fingers": [[str]], "rules_passed": [bool],
+    "grip_offset_mm": [float] (measured palm→gun vs the designed grasp), "flange_error_mm": [float]
+    (the arm's flange→gun vs palm→gun, in physics), "times_s", "rings", "mean_time_s", "mean_ring",
+    "sim_s", "wall_s", "realtime_factor", "picture", "lines": [str] (a one-screen summary)}``.
+    """
+    from .shooting_report import target_image
+
+    cfg = ShootingConfig(subjects=1, shots=shots, seed=seed, modes=("gesture",))
+    trace: list = []
+    t0 = time.perf_counter()
+    r = run_trial(cfg, 0, "gesture", trace=trace)
+    wall = time.perf_counter() - t0
+    path = target_image(Path(out_dir), r["shots"], name="shooting_target.png")
+    arm_tool = ArmScene.tool_spec()
+    nominal = nominal_palm2obj(arm_tool)
+    fingers, passed, grip_mm, flange_mm = [], [], [], []
+    for tr in trace:
+        ex = tr["grasp"]["explain"]
+        fingers.append(list(ex["fingers"]))
+        passed.append(bool(ex["rule1"]["pass"] and ex["rule2"]["pass"] and ex["anti_disturbance"]["pass"]))
+        p2o = tr["grasp"]["palm2obj"]
+        grip_mm.append(round(float(np.linalg.norm(p2o[:3, 3] - nominal[:3, 3])) * 1000, 2))
+        flange_mm.append(round(float(np.linalg.norm(tr["flange2obj_measured"][:3, 3] - p2o[:3, 3])) * 1000, 3))
+    times = [s["time_s"] for s in r["shots"]]
+    rings = [s["ring"] for s in r["shots"]]
+    out = {"mode": "gesture", "shots": len(times), "attached": [s["grasp_s"] is not None for s in r["shots"]],
+           "attach_fingers": fingers, "rules_passed": passed, "grip_offset_mm": grip_mm,
+           "flange_error_mm": flange_mm, "times_s": times, "rings": rings,
+           "mean_time_s": float(np.mean(times)), "mean_ring": float(np.mean(rings)),
+           "sim_s": r["sim_time_s"], "wall_s": wall, "realtime_factor": r["sim_time_s"] / wall,
+           "picture": str(path)}
+    n_att = sum(out["attached"])
+    out["lines"] = [
+        f"shooting chain (seed {seed}, one simulated subject, gesture mode, {len(times)} operations):",
+        f"  grasp: engine attached the gun in {n_att}/{len(times)} operations, rules passed in "
+        f"{sum(passed)}/{len(passed)}; fingers {', '.join(fingers[0]) if fingers else '-'}; measured grip "
+        f"within {max(grip_mm, default=0):.1f} mm of the designed one",
+        f"  arm: grip carried to the Baxter flange (flange→gun = palm→gun within "
+        f"{max(flange_mm, default=0):.3f} mm in physics), eq 11 incremental mapping",
+        "  times s: " + " ".join(f"{t:.1f}" for t in times),
+        "  rings:   " + " ".join(str(x) for x in rings),
+        f"  mean {out['mean_time_s']:.2f} s, mean ring {out['mean_ring']:.1f}; {out['sim_s']:.1f} s simulated in "
+        f"{wall:.1f} s ({out['realtime_factor']:.1f}x real time)",
+        f"  target picture: {path}",
+    ]
+    return out
+
+
 # --- the benchmark -------------------------------------------------------------------------------------------------
 def bench_shoot(shots: int = 10, seed: int = 1) -> dict:
     """A 10-shot trial per mode, headless: simulated time / wall time.
@@ -620,6 +763,8 @@ def bench_shoot(shots: int = 10, seed: int = 1) -> dict:
     "shoot_realtime_factor_handle", "shoot_sim_s", "shoot_wall_s"}``.
     """
     cfg = ShootingConfig(subjects=1, shots=shots, seed=seed)
+    # warm-up outside the timing: first-use costs (imports, the arm URDF and the object caches)
+    ArmScene(cfg).close()
     out = {}
     sim_total = wall_total = 0.0
     for mode in MODES:
@@ -636,4 +781,4 @@ def bench_shoot(shots: int = 10, seed: int = 1) -> dict:
 
 
 __all__ = ["ShootingConfig", "ArmScene", "HandScene", "TriggerDetector", "run_trial", "start_offsets",
-           "trial_rng", "nominal_palm2obj", "bench_shoot", "MODES"]
+           "trial_rng", "nominal_palm2obj", "grasp_palm_pose", "bench_shoot", "run_trial_task", "demo_chain", "MODES"]
