@@ -18,11 +18,14 @@ Per link:
   are used and the deepest one (triangle of that contact) is taken.
 
 Contacts carry no force (``force=None``): the rules then use ``finger_force``.
+
+Limits: fcl treats the mesh as a surface, so a link lying entirely inside a closed mesh (deeper than
+its own size, which closing never produces) touches no triangle and is not reported; and the depth
+of a link whose axis is inside the mesh is fcl's estimate (only its sign is reliable).
 """
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -84,15 +87,16 @@ class LinkContact:
 
 def _frame_from_z(d: np.ndarray) -> np.ndarray:
     """(k, 3) unit directions -> (k, 3, 3) rotations whose z column is ``d`` (the roll is arbitrary)."""
-    k = len(d)
-    helper = np.zeros((k, 3))
-    use_x = np.abs(d[:, 0]) < 0.9
-    helper[use_x, 0] = 1.0
-    helper[~use_x, 1] = 1.0
-    x = np.cross(helper, d)
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    y = np.cross(d, x)
-    return np.stack([x, y, d], axis=2)
+    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+    use_x = np.abs(dx) < 0.9
+    # x = helper × d with helper = e_x (or e_y when d is close to e_x)
+    x = np.where(use_x[:, None], np.stack([np.zeros_like(dx), -dz, dy], axis=1),
+                 np.stack([dz, np.zeros_like(dx), -dx], axis=1))
+    x /= np.sqrt((x * x).sum(axis=1))[:, None]
+    y = np.stack([dy * x[:, 2] - dz * x[:, 1], dz * x[:, 0] - dx * x[:, 2], dx * x[:, 1] - dy * x[:, 0]], axis=1)
+    out = np.empty((len(d), 3, 3))
+    out[:, :, 0], out[:, :, 1], out[:, :, 2] = x, y, d
+    return out
 
 
 class HandMeshContacts:
@@ -119,7 +123,21 @@ class HandMeshContacts:
         self.face_normals = geometry.face_normals
         self._verts = geometry.vertices
         self._faces = geometry.faces
-        self._vertex_faces = np.asarray(geometry.mesh.vertex_faces)  # (V, k) padded with -1
+        self._faces_list = self._faces.tolist()
+        self._normals_list = self.face_normals.tolist()
+        self._vertex_faces = [[int(f) for f in row if f >= 0] for row in np.asarray(geometry.mesh.vertex_faces)]
+        v = self._verts[self._faces]  # (F, 3, 3)
+        e0, e1 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+        d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+        det = d00 * d11 - d01 * d01
+        den = np.where(det > 0, det, 1.0)
+        self._face_data = list(zip(v[:, 0].tolist(), e0.tolist(), e1.tolist(), d00.tolist(), d01.tolist(),
+                                   d11.tolist(), den.tolist()))
+        # barycentric tolerance equivalent to EDGE_EPS_M (relative to the triangle's smallest height)
+        area2 = np.linalg.norm(np.cross(e0, e1), axis=1)
+        longest = np.max(np.stack([np.sqrt(d00), np.sqrt(d11), np.linalg.norm(v[:, 2] - v[:, 1], axis=1)]), axis=0)
+        height = area2 / np.maximum(longest, 1e-15)
+        self._edge_tol = (EDGE_EPS_M / np.maximum(height, 1e-12)).tolist()
         self._mesh = fcl.CollisionObject(geometry.bvh(), fcl.Transform())
         lo, hi = geometry.bounds
         self._centre = (lo + hi) / 2
@@ -138,6 +156,11 @@ class HandMeshContacts:
         self._links.append(fcl.CollisionObject(fcl.Box(*(2 * he)), fcl.Transform()))
         # the palm's "axis": its mid-plane across the palm normal (y), a thin box
         self._axes.append(fcl.CollisionObject(fcl.Box(2 * he[0], 2 * PALM_AXIS_HALF_M, 2 * he[2]), fcl.Transform()))
+        # the links grown by the tolerance: "within tolerance" is then one (fast) collision query
+        self._grown = [fcl.CollisionObject(fcl.Capsule(f.radius + tolerance, c), fcl.Transform())
+                       for f in model.fingers for c in
+                       (capsule_segment(float(f.lengths[k]), f.radius, distal=(k == 2))[0] for k in range(3))]
+        self._grown.append(fcl.CollisionObject(fcl.Box(*(2 * (he + tolerance))), fcl.Transform()))
         self._palm_half_y = float(he[1])
         self.radii = np.array(radii)  # (15,)
         self._cyl = np.array(cyl)
@@ -148,6 +171,7 @@ class HandMeshContacts:
         self.bones = tuple(BONES[i % 3] for i in range(N_BONE_LINKS)) + (None,)
         self._dreq = fcl.DistanceRequest(enable_nearest_points=True)
         self._creq = fcl.CollisionRequest(num_max_contacts=MAX_COLLISION_CONTACTS, enable_contact=True)
+        self._creq_bool = fcl.CollisionRequest(num_max_contacts=1, enable_contact=False)
 
     # -- link poses -------------------------------------------------------------------------------
     def link_poses(self, angles, palm_position, palm2world) -> tuple[np.ndarray, np.ndarray]:
@@ -172,6 +196,33 @@ class HandMeshContacts:
         tf = fcl.Transform(rot, centre)
         self._links[i].setTransform(tf)
         self._axes[i].setTransform(tf)
+        self._grown[i].setTransform(tf)
+
+    def _collides(self, obj) -> bool:
+        return fcl.collide(self._mesh, obj, self._creq_bool, fcl.CollisionResult()) > 0
+
+    def touching(self, angles, palm_position, palm2world, *, penetrating: bool = False,
+                 links: Sequence[int] | None = None) -> bool:
+        """Whether any link (of ``links``, default all 16) is within tolerance of the mesh
+        (``penetrating``: intersects it)."""
+        centres, rots = self.link_poses(angles, palm_position, palm2world)
+        objs = self._links if penetrating else self._grown
+        for i in self._near(centres, links):
+            self._set(i, centres[i], rots[i])
+            if self._collides(objs[i]):
+                return True
+        return False
+
+    def finger_touching(self, finger: int, finger_angles, palm_position, palm2world) -> bool:
+        """Whether one finger (its three capsules) is within tolerance of the mesh (FK of that finger only)."""
+        centres, rots = self._finger_poses(finger, finger_angles, palm_position, palm2world)
+        base = 3 * finger
+        for k in self._near_links(centres, base):
+            i = base + k
+            self._set(i, centres[k], rots[k])
+            if self._collides(self._grown[i]):
+                return True
+        return False
 
     def _near(self, centres: np.ndarray, only=None) -> list[int]:
         """Links whose bounding sphere comes within tolerance of the mesh's bounding sphere."""
@@ -196,6 +247,41 @@ class HandMeshContacts:
             out[i] = fcl.distance(self._mesh, self._links[i], self._dreq, fcl.DistanceResult())
         return out
 
+    def finger_distance(self, finger: int, finger_angles, palm_position, palm2world) -> float:
+        """Smallest distance (m) of one finger's three capsules to the mesh (−1 when penetrating).
+
+        Forward kinematics of that finger only: the inner loop of kinematic closing.
+        """
+        centres, rots = self._finger_poses(finger, finger_angles, palm_position, palm2world)
+        best = math.inf
+        base = 3 * finger
+        for k in self._near_links(centres, base):
+            i = base + k
+            self._set(i, centres[k], rots[k])
+            d = fcl.distance(self._mesh, self._links[i], self._dreq, fcl.DistanceResult())
+            if d < best:
+                best = d
+        return best
+
+    def _near_links(self, centres, base) -> list[int]:
+        gap = np.linalg.norm(centres - self._centre, axis=1) - self._radius - self._link_reach[base:base + 3]
+        return np.nonzero(gap <= self.tolerance)[0].tolist()
+
+    def _finger_poses(self, finger, q, palm_position, palm2world) -> tuple[np.ndarray, np.ndarray]:
+        f = self.model.fingers[finger]
+        a, f1, f2, f3 = (float(v) for v in q)
+        phi = np.cumsum([f1, f2, f3])
+        ca, sa = math.cos(a), math.sin(a)
+        d_root = np.stack([sa * np.cos(phi), -np.sin(phi), ca * np.cos(phi)], axis=1)  # (3, 3) bone dirs
+        r = np.asarray(palm2world, dtype=float)
+        rr = r @ f.root_rotation
+        d = d_root @ rr.T  # (3, 3) world directions (unit)
+        root = np.asarray(palm_position, dtype=float) + r @ f.root_position
+        starts = root + np.concatenate([np.zeros((1, 3)), np.cumsum(d[:2] * f.lengths[:2, None], axis=0)])
+        base = 3 * finger
+        centres = starts + d * self._cz[base:base + 3, None]
+        return centres, _frame_from_z(d)
+
     def link_contacts(self, angles, palm_position, palm2world) -> list[LinkContact]:
         """Every link within tolerance of the mesh (at most one contact per link)."""
         centres, rots = self.link_poses(angles, palm_position, palm2world)
@@ -206,6 +292,8 @@ class HandMeshContacts:
         tol = self.tolerance
         for i in self._near(centres):
             self._set(i, centres[i], rots[i])
+            if not self._collides(self._grown[i]):  # fast reject: not within tolerance
+                continue
             res = fcl.DistanceResult()
             d = fcl.distance(self._mesh, self._links[i], self._dreq, res)
             if d > tol:
@@ -218,6 +306,11 @@ class HandMeshContacts:
                 continue
             point = np.array(point, dtype=float)
             tri = self._resolve_face(int(tri), point, sep)
+            if i == PALM_LINK and d < 0 and sep is not None:
+                # the mid-plane's distance less the box's half thickness along the face normal
+                # (exact for a face): (he_y − axis half) |n · y_palm|, not the full he_y
+                ny = abs(float(self.face_normals[tri] @ rots[i][:, 1]))
+                dist = dist + (self._palm_half_y - PALM_AXIS_HALF_M) * (1.0 - ny)
             out.append(LinkContact(int(self.elements[i]), self.bones[i], point,
                                    self.face_normals[tri].copy(), float(dist), int(tri)))
         return out
@@ -226,59 +319,53 @@ class HandMeshContacts:
         """The face to take the normal from when ``point`` lies on an edge or vertex of ``tri``."""
         if sep is None:
             return tri
-        sep = np.asarray(sep, dtype=float)
-        ns = float(np.linalg.norm(sep))
+        sx, sy, sz = (float(v) for v in sep)
+        ns = math.sqrt(sx * sx + sy * sy + sz * sz)
         if ns < 1e-12:
             return tri
-        v = self._verts[self._faces[tri]]
-        # distance of the point to each edge of the triangle
-        on_edge = False
-        for a, b in ((0, 1), (1, 2), (2, 0)):
-            e = v[b] - v[a]
-            t = min(1.0, max(0.0, float((point - v[a]) @ e) / float(e @ e)))
-            if np.linalg.norm(point - (v[a] + t * e)) < EDGE_EPS_M:
-                on_edge = True
-                break
-        if not on_edge:
-            return tri
+        p = point.tolist()
+        bary = self._bary(tri, p)
+        if bary is None or min(bary) > self._edge_tol[tri]:
+            return tri  # inside the triangle: its own normal
+        fn = self._normals_list
+        best, best_dot = tri, (fn[tri][0] * sx + fn[tri][1] * sy + fn[tri][2] * sz) / ns
         cands = set()
-        for vi in self._faces[tri]:
-            cands.update(int(f) for f in self._vertex_faces[vi] if f >= 0)
-        best, best_dot = tri, float(self.face_normals[tri] @ sep) / ns
+        for vi in self._faces_list[tri]:
+            cands.update(self._vertex_faces[vi])
         for f in sorted(cands):
-            if f == tri or not self._on_face(f, point):
+            if f == tri:
                 continue
-            dot = float(self.face_normals[f] @ sep) / ns
-            if dot > best_dot + 1e-12:
+            n = fn[f]
+            dot = (n[0] * sx + n[1] * sy + n[2] * sz) / ns
+            if dot <= best_dot + 1e-12:
+                continue
+            b = self._bary(f, p)
+            if b is not None and min(b) >= -self._edge_tol[f]:
                 best, best_dot = f, dot
         return best
 
-    def _on_face(self, f: int, point: np.ndarray) -> bool:
-        """Whether ``point`` lies on the closed triangle ``f`` (within :data:`EDGE_EPS_M`)."""
-        a, b, c = self._verts[self._faces[f]]
-        n = self.face_normals[f]
-        if abs(float((point - a) @ n)) > EDGE_EPS_M:
-            return False
-        # barycentric coordinates in the plane
-        v0, v1, v2 = b - a, c - a, point - a
-        d00, d01, d11 = v0 @ v0, v0 @ v1, v1 @ v1
-        d20, d21 = v2 @ v0, v2 @ v1
-        den = d00 * d11 - d01 * d01
-        if den <= 0:
-            return False
+    def _bary(self, f: int, p: list) -> tuple[float, float, float] | None:
+        """Barycentric coordinates of ``p`` in triangle ``f``, None when it is off the plane."""
+        (ax, ay, az), (e0x, e0y, e0z), (e1x, e1y, e1z), d00, d01, d11, den = self._face_data[f]
+        n = self._normals_list[f]
+        vx, vy, vz = p[0] - ax, p[1] - ay, p[2] - az
+        if abs(vx * n[0] + vy * n[1] + vz * n[2]) > EDGE_EPS_M:
+            return None
+        d20 = vx * e0x + vy * e0y + vz * e0z
+        d21 = vx * e1x + vy * e1y + vz * e1z
         y = (d11 * d20 - d01 * d21) / den
         z = (d00 * d21 - d01 * d20) / den
-        scale = math.sqrt(max(d00, d11))
-        tol = EDGE_EPS_M / scale
-        return y >= -tol and z >= -tol and y + z <= 1 + tol
+        return 1.0 - y - z, y, z
 
     def _penetration(self, i: int) -> tuple[np.ndarray, int, float, np.ndarray | None]:
         """(point, triangle, signed distance, separation direction or None) of a penetrating link."""
         res = fcl.DistanceResult()
         da = fcl.distance(self._mesh, self._axes[i], self._dreq, res)
         half = self.radii[i] if i < N_BONE_LINKS else self._palm_half_y
-        if da >= 0:
-            return res.nearest_points[0], res.b1, float(da - half), res.nearest_points[1] - res.nearest_points[0]
+        axis_half = AXIS_RADIUS_M if i < N_BONE_LINKS else PALM_AXIS_HALF_M
+        if da >= 0:  # depth = link radius − distance of the axis itself (the palm: see _link_contacts)
+            return (res.nearest_points[0], res.b1, float(da + axis_half - half),
+                    res.nearest_points[1] - res.nearest_points[0])
         cres = fcl.CollisionResult()
         fcl.collide(self._mesh, self._links[i], self._creq, cres)
         if not cres.contacts:  # pragma: no cover - distance said they intersect

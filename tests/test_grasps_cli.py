@@ -1,0 +1,67 @@
+"""``vgrasp grasps``: JSON contract, candidate details in the output folder, pictures, bad input."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+CONTRACT = {"object", "candidates", "accepted", "stable", "agreement", "precision", "recall", "f1"}
+
+
+def _run(*args, timeout=180):
+    return subprocess.run([sys.executable, "-m", "vgrasp", "grasps", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def sphere_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grasps")
+    r = _run("sphere", "--n", "8", "--seed", "1", "--json", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout), out
+
+
+def test_json_contract_and_consistency(sphere_run):
+    obj, out = sphere_run
+    assert CONTRACT <= set(obj)
+    assert obj["object"] == "sphere"
+    recs = [json.loads(line) for line in (out / "candidates.jsonl").read_text().splitlines()]
+    assert len(recs) == obj["candidates"] > 0
+    assert obj["accepted"] == sum(r["accepted"] for r in recs)
+    assert obj["stable"] == sum(r["stable"] for r in recs)
+    assert obj["agreement"] == pytest.approx(sum(r["accepted"] == r["stable"] for r in recs) / len(recs))
+    tp = sum(r["accepted"] and r["stable"] for r in recs)
+    assert obj["precision"] == pytest.approx(tp / obj["accepted"] if obj["accepted"] else 0.0)
+    for r in recs:
+        assert r["rules"]["grasped"] == r["accepted"]
+        assert r["rules"]["reasons"]
+        assert r["truth"]["material"]["friction"] == pytest.approx(0.9)  # rubber
+    pics = obj["pictures"]
+    assert pics and all((out / p).is_file() for p in pics)
+    assert (out / "summary.json").is_file() and (out / "poses.jsonl").is_file()
+
+
+def test_saved_poses_are_evaluated_again_identically(sphere_run, tmp_path):
+    obj, out = sphere_run
+    r = _run("sphere", "--poses", str(out / "poses.jsonl"), "--json")
+    assert r.returncode == 0, r.stderr
+    again = json.loads(r.stdout)
+    for k in CONTRACT:
+        assert again[k] == obj[k], k
+
+
+def test_rules_only_and_flags(tmp_path):
+    r = _run("box", "--n", "3", "--no-physics", "--angle", "100", "--pairing", "opposition", "--json")
+    assert r.returncode == 0, r.stderr
+    obj = json.loads(r.stdout)
+    assert obj["stable"] is None and obj["f1"] is None
+    assert obj["rules"]["angle_deg"] == 100.0 and obj["rules"]["pairing"] == "opposition"
+
+
+@pytest.mark.parametrize("args, needle", [(("no_such_object",), "no_such_object"), (("box", "--n", "0"), "--n")])
+def test_bad_input_is_one_line_exit_2(args, needle):
+    r = _run(*args)
+    lines = [ln for ln in r.stderr.splitlines() if not ln.startswith("pybullet build time")]
+    assert r.returncode == 2 and len(lines) == 1 and needle in lines[0] and r.stdout == ""

@@ -1,0 +1,103 @@
+"""Physics ground truth: a good grasp holds, a bad one does not, outcomes do not depend on history."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from vgrasp.geometry.candidates import CandidateGenerator, GraspCandidate
+from vgrasp.hand import default_hand
+from vgrasp.objects import ObjectGeometry, spec_for_mesh
+from vgrasp.validate import TruthProtocol, TruthResult, TruthWorld
+
+MODEL = default_hand("right")
+
+
+@pytest.fixture(scope="module")
+def cube(tmp_path_factory):
+    """A light 4 cm cube (default material: ABS, 67 g) and its candidate generator."""
+    path = tmp_path_factory.mktemp("cube") / "cube4.obj"
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(path)
+    spec = spec_for_mesh(path)
+    geom = ObjectGeometry.from_spec(spec)
+    return spec, CandidateGenerator(geom, MODEL, seed=0)
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = TruthWorld(MODEL)
+    yield w
+    w.close()
+
+
+def _tripod(gen) -> GraspCandidate:
+    """Candidate 8 of seed 0: thumb and middle on opposite side faces, the index under the cube."""
+    c = gen.candidate(8)
+    fc = gen.contacts.finger_contacts(c.angles, c.palm_position, c.palm2world)
+    assert fc.names == ("thumb", "index", "middle")
+    assert fc.normals[0] @ fc.normals[2] < -0.99  # thumb opposes the middle finger
+    np.testing.assert_allclose(fc.normals[1], [0, 0, -1], atol=1e-9)  # the index is below
+    return c
+
+
+def test_thumb_against_two_fingers_with_high_friction_holds(cube, world):
+    spec, gen = cube
+    res = world.run(spec, _tripod(gen), friction=1.0)
+    assert res.stable and not res.dropped and res.failed_phase is None
+    assert res.max_displacement_m <= 0.01
+    assert set(res.fingers) >= {"thumb", "index"}
+    assert all(f > 0 for f in res.finger_forces_n)
+    assert res.steps == TruthProtocol().total_steps + TruthProtocol().steps(TruthProtocol().settle_s)
+
+
+def test_the_same_grasp_without_friction_slips(cube, world):
+    spec, gen = cube
+    res = world.run(spec, _tripod(gen), friction=0.02)
+    assert not res.stable
+    assert res.failed_phase == "hold"
+    assert res.max_displacement_m > 0.01
+
+
+def test_one_finger_touching_does_not_hold(cube, world):
+    spec, gen = cube
+    c = _tripod(gen)
+    q = np.array(c.angles)
+    q[[0, 1, 3, 4]] = gen.synergy.q_open[[0, 1, 3, 4]]
+    one = GraspCandidate(c.object, c.index, c.palm_position, c.palm2world, q, [0.0, 0.0, c.closure[2], 0.0, 0.0])
+    fc = gen.contacts.finger_contacts(one.angles, one.palm_position, one.palm2world)
+    assert fc.names == ("middle",)
+    res = world.run(spec, one, friction=1.0)
+    assert not res.stable and res.failed_phase == "hold"
+
+
+def test_outcome_does_not_depend_on_what_ran_before(cube, world):
+    spec, gen = cube
+    c = _tripod(gen)
+    first = world.run(spec, c, friction=0.6)
+    world.run(spec, gen.candidate(2), friction=0.6)
+    world.run(spec, c, friction=0.02)
+    again = world.run(spec, c, friction=0.6)
+    fresh = TruthWorld(MODEL)
+    try:
+        other = fresh.run(spec, c, friction=0.6)
+    finally:
+        fresh.close()
+    assert first == again == other
+    assert TruthResult.from_dict(first.to_dict()) == first
+
+
+def test_protocol_validation():
+    with pytest.raises(ValueError, match="axes"):
+        TruthProtocol(axes="xw")
+    with pytest.raises(ValueError, match="solver_iterations"):
+        TruthProtocol(solver_iterations=0)
+    with pytest.raises(ValueError, match="unknown protocol keys"):
+        TruthProtocol.from_dict({"hold": 1})
+    with pytest.raises(ValueError, match="rotation_limit_deg"):
+        TruthProtocol(rotation_limit_deg=0)
+
+
+def test_bad_friction_is_refused(cube, world):
+    spec, gen = cube
+    with pytest.raises(ValueError, match="friction"):
+        world.run(spec, _tripod(gen), friction=float("nan"))

@@ -1,0 +1,203 @@
+"""Threshold sweeps end to end: config, analysis against scalar rules, resume after kill -9, Dask = local."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from vgrasp.config import GraspConfig
+from vgrasp.errors import InputError
+from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
+from vgrasp.rules import ObjectProps, evaluate
+from vgrasp.runner import RunStore, SerialExecutor, read_status
+from vgrasp.sweep import SweepConfig, best_json, build_tasks, load_sweep_config, run_sweep, sweep_config_from_dict
+from vgrasp.validate.metrics import agreement, best_setting
+
+TINY = """
+name = "tiny"
+objects = ["sphere", "pepper_shaker"]
+candidates = {n}
+seed = 3
+batch = 1
+physics_friction = ["material", 0.3]
+[grid]
+angle_deg = [60.0, 90.0, 120.0]
+pairing = ["all-pairs", "opposition"]
+friction = [0.2, 0.5, 0.9]
+finger_force = [2.0, 5.0]
+[protocol]
+hold_s = 0.1
+axes = "z"
+"""
+
+
+def _config(tmp_path: Path, n: int = 3) -> Path:
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY.format(n=n))
+    return p
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    """The uninterrupted in-process run every other path is compared with."""
+    d = tmp_path_factory.mktemp("sweep")
+    cfg = load_sweep_config(_config(d, 8))
+    with SerialExecutor() as ex:
+        res = run_sweep(cfg, d / "out", ex, plots=True)
+    with RunStore.open_existing(d / "out") as store:
+        texts = store.result_texts()
+    return cfg, res, texts, d
+
+
+def test_config_errors_name_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('name = "x"\nobjects = ["box"]\ncandidates = 2\nbogus = 1\n')
+    with pytest.raises(InputError, match="bad.toml: unknown sweep keys"):
+        load_sweep_config(p)
+    p.write_text('name = "x"\nobjects = ["box"]\ncandidates = 2\n[grid]\npairing = ["sideways"]\n')
+    with pytest.raises(InputError, match="pairing"):
+        load_sweep_config(p)
+    with pytest.raises(ValueError, match="physics_friction"):
+        SweepConfig(name="x", objects=("box",), candidates=1, physics_friction=("wet",))
+
+
+def test_tasks_are_batched_and_keyed_deterministically(tmp_path):
+    cfg = load_sweep_config(_config(tmp_path, 3))
+    keys = [t.key for t in build_tasks(cfg)]
+    assert keys == ["sphere/0-0", "sphere/1-1", "sphere/2-2", "pepper_shaker/0-0", "pepper_shaker/1-1",
+                    "pepper_shaker/2-2"]
+    default = sweep_config_from_dict({"name": "d", "objects": ["box"], "candidates": 40})
+    n = default.batch_size()
+    assert 1 <= n and n * default.per_candidate_s() <= 0.6  # tasks of a few hundred ms
+
+
+def test_analysis_matches_the_scalar_rules(serial_run):
+    cfg, res, _, d = serial_run
+    assert res.done == res.total == 16
+    a = res.analysis
+    assert set(a["groups"]) == {"rubber", "rubber@0.3", "beech", "beech@0.3", "all", "all@0.3"}
+    recs = [json.loads(line) for line in (d / "out" / "candidates.jsonl").read_text().splitlines()]
+    recs = [r for r in recs if r["candidate"] is not None]
+    grid = cfg.grid.settings()
+    # every group's best setting, recomputed candidate by candidate with the scalar rule engine
+    for g, info in a["groups"].items():
+        b = info["best"]
+        label = "material" if "@" not in g else repr(0.3)
+        rows = [r for r in recs if info["material"] in (r["material"], "all")]
+        verdicts, truth = [], []
+        for r in rows:
+            cfg_r = GraspConfig(angle_deg=b["angle_deg"], pairing=b["pairing"], finger_force=b["finger_force"])
+            ex = evaluate(finger_contacts_from_dict(r["contacts"]), ObjectProps(r["mass"], b["friction"]), cfg_r)
+            verdicts.append(ex.grasped)
+            truth.append(r["truth"][label]["stable"])
+        m = agreement(np.array(verdicts), np.array(truth))
+        assert info["candidates"] == len(rows) and info["stable"] == sum(truth)
+        assert b["f1"] == pytest.approx(float(m.f1[0]))
+        assert b["precision"] == pytest.approx(float(m.precision[0]))
+        assert b["recall"] == pytest.approx(float(m.recall[0]))
+    assert len(grid) == 36
+    best = best_json(a)
+    for g, b in best.items():
+        assert {"angle_deg", "pairing", "friction", "f1", "precision", "recall"} <= set(b)
+    for name in ("metrics.csv", "summary.json", "f1_rubber.png", "pr_beech@0.3.png"):
+        assert (d / "out" / name).is_file(), name
+
+
+def test_kill_minus_9_then_resume_gives_exactly_the_uninterrupted_rows(serial_run, tmp_path):
+    cfg, _, texts, d = serial_run
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "vgrasp", "sweep", str(d / "tiny.toml"), "--out", str(out), "--workers", "1",
+           "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        done = 0
+        while time.monotonic() < deadline:
+            if (out / "results.sqlite").exists():
+                try:
+                    done = read_status(out)["done"]
+                except Exception:
+                    done = 0
+                if done >= 3:
+                    break
+            time.sleep(0.05)
+        assert 3 <= done < 16, done
+        os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool worker, mid-run
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+    before = read_status(out)
+    assert before["done"] < before["total"] == 16
+    with SerialExecutor() as ex:
+        res = run_sweep(cfg, out, ex, plots=False)
+    assert res.done == 16 and res.computed == 16 - before["done"]  # nothing computed twice
+    with RunStore.open_existing(out) as store:
+        assert store.result_texts() == texts
+        assert store.integrity_check() == "ok"
+
+
+def test_dask_cluster_gives_the_local_rows(serial_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from vgrasp.runner import DaskExecutor
+
+    cfg, _, texts, _ = serial_run
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        with DaskExecutor(cluster.scheduler_address) as ex:
+            res = run_sweep(cfg, tmp_path / "dask", ex, plots=False)
+    assert res.done == 16
+    with RunStore.open_existing(tmp_path / "dask") as store:
+        assert store.result_texts() == texts
+
+
+def test_cli_json_and_status(serial_run, tmp_path):
+    cfg, _, texts, d = serial_run
+    env = {**os.environ}
+    out = d / "out"  # already complete: the CLI resumes, computes nothing, analyses and reports
+    r = subprocess.run([sys.executable, "-m", "vgrasp", "sweep", str(d / "tiny.toml"), "--out", str(out), "--workers",
+                        "0", "--json", "--no-plots"], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    obj = json.loads(r.stdout)
+    assert obj["out"] == str(out) and obj["tasks"] == {"total": 16, "done": 16}
+    assert set(obj["best"]) == {"rubber", "rubber@0.3", "beech", "beech@0.3"}
+    assert set(obj["pooled"]) == {"all", "all@0.3"}
+    assert obj["computed"] == 0
+    r = subprocess.run([sys.executable, "-m", "vgrasp", "sweep", "--status", str(out), "--json"],
+                       capture_output=True, text=True, timeout=60)
+    st_ = json.loads(r.stdout)
+    assert st_["tasks"] == {"total": 16, "done": 16}
+    r = subprocess.run([sys.executable, "-m", "vgrasp", "sweep", str(tmp_path / "missing.toml")],
+                       capture_output=True, text=True, timeout=60)
+    lines = [ln for ln in r.stderr.splitlines() if not ln.startswith("pybullet build time")]  # pybullet's import banner
+    assert r.returncode == 2 and len(lines) == 1 and "missing.toml" in lines[0] and r.stdout == ""
+
+
+@given(st.lists(st.tuples(st.booleans(), st.booleans()), min_size=1, max_size=40))
+def test_agreement_counts_and_conventions(pairs):
+    v = np.array([p[0] for p in pairs])
+    t = np.array([p[1] for p in pairs])
+    a = agreement(v, t)
+    tp, fp, fn = int(np.sum(v & t)), int(np.sum(v & ~t)), int(np.sum(~v & t))
+    assert int(a.tp[0]) == tp and int(a.fp[0]) == fp and int(a.fn[0]) == fn
+    p = tp / (tp + fp) if tp + fp else 0.0
+    r = tp / (tp + fn) if tp + fn else 0.0
+    assert a.precision[0] == pytest.approx(p) and a.recall[0] == pytest.approx(r)
+    assert a.f1[0] == pytest.approx(2 * p * r / (p + r) if p + r else 0.0)
+    assert a.accuracy[0] == pytest.approx(float(np.mean(v == t)))
+
+
+def test_best_setting_prefers_f1_then_accuracy():
+    truth = np.array([True, False, False, False])
+    verdicts = np.array([[True, True, False], [False, True, False], [False, False, False], [False, False, False]])
+    assert best_setting(agreement(verdicts, truth)) == 0
+    assert best_setting(agreement(np.zeros((4, 2), bool), np.zeros(4, bool))) == 0

@@ -1,0 +1,194 @@
+"""``vgrasp grasps OBJECT``: grasp candidates on a mesh, the rule verdict of each and whether physics agrees."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ._common import print_json, progress
+
+#: Pictures drawn of accepted and of rejected candidates (each).
+PICTURES_EACH = 3
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "grasps",
+        help="grasp candidates on an object: rule verdicts with explain records vs a physics ground truth",
+        description="Sample grasp candidates on OBJECT (a shipped name such as box or mug, a pybullet_data name, "
+        "or a mesh/URDF/spec path), close the fingers kinematically until contact, evaluate the grasp rules on the "
+        "geometry-only contacts, and run each candidate in physics (friction-only hand, support removed, gravity "
+        "hold and shakes) as the ground truth. Prints the summary; --out DIR gets candidates.jsonl (per candidate "
+        "the pose, contacts, explain record and physics outcome), summary.json and pictures.",
+    )
+    p.add_argument("object", metavar="OBJECT", help="object name or path")
+    p.add_argument("--n", type=int, default=200, help="candidate indices to try (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="candidate RNG seed (default 0)")
+    p.add_argument("--out", metavar="DIR", help="write candidates.jsonl, summary.json and pictures here")
+    p.add_argument("--poses", metavar="FILE",
+                   help="evaluate these hand poses instead of sampling: a candidates file (JSON lines written by "
+                   "this command) or a recording (Leap or own format; the object is placed at --object-position)")
+    p.add_argument("--object-position", type=float, nargs=3, metavar=("X", "Y", "Z"), default=None,
+                   help="where the object is in a recording's world, m (default 0 0 0.2)")
+    p.add_argument("--every", type=int, default=1, help="with a recording: use every N-th frame (default 1)")
+    p.add_argument("--config", metavar="TOML", help="a GraspConfig TOML file (flags override it)")
+    p.add_argument("--angle", type=float, metavar="DEG", help="Rule 2 threshold θ in degrees")
+    p.add_argument("--pairing", choices=("all-pairs", "opposition"), help="Rule 2 pairing")
+    p.add_argument("--friction", type=float, metavar="MU",
+                   help="rule friction μ (default: the material's rule override, else its μ)")
+    p.add_argument("--finger-force", type=float, metavar="N", help="geometry-only normal force per finger (default 5)")
+    p.add_argument("--physics-friction", type=float, metavar="MU", help="μ in physics (default: the material's μ)")
+    p.add_argument("--no-physics", action="store_true", help="rules only (no ground truth)")
+    p.add_argument("--json", action="store_true",
+                   help='print one JSON object {"object", "candidates", "accepted", "stable", "agreement", '
+                   '"precision", "recall", "f1", ...}')
+    p.set_defaults(func=run)
+
+
+def _config(args, material):
+    from ..config import GraspConfig, load_config
+
+    try:
+        base = load_config(args.config) if args.config else GraspConfig()
+        ov = {"friction": material.friction, **material.rule_overrides()}
+        cfg = base.with_materials({material.name: ov}) if material.name not in base.materials else base
+        return cfg.override(angle_deg=args.angle, pairing=args.pairing, friction=args.friction,
+                            finger_force=args.finger_force)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+
+
+def run(args) -> int:
+    from ..geometry.candidates import candidates_from_recording, load_candidates, save_candidates
+    from ..rules import ObjectProps, evaluate
+    from ..validate.metrics import agreement
+    from ..validate.pipeline import MATERIAL, Pipeline
+
+    if args.n < 1:
+        raise InputError(f"--n must be >= 1, got {args.n}")
+    if args.every < 1:
+        raise InputError(f"--every must be >= 1, got {args.every}")
+    pipe = Pipeline(seed=args.seed)
+    try:
+        try:
+            obj = pipe.object(args.object)
+        except ValueError as e:
+            raise InputError(f"{args.object}: {e}") from None
+        cfg = _config(args, obj.spec.material)
+        props = ObjectProps(obj.mass, None, obj.material, tuple(obj.geometry.com.tolist()))
+        label = MATERIAL if args.physics_friction is None else args.physics_friction
+        if args.physics_friction is not None and not (args.physics_friction >= 0):
+            raise InputError(f"--physics-friction must be >= 0, got {args.physics_friction}")
+
+        if args.poses:
+            path = Path(args.poses)
+            if not path.is_file():
+                raise InputError(f"{path}: no such file")
+            head = path.read_text(encoding="utf-8", errors="replace")[:200]
+            if '"vgrasp-candidates"' in head:
+                cands = load_candidates(path)
+            else:
+                pos = args.object_position if args.object_position is not None else (0.0, 0.0, 0.2)
+                cands = candidates_from_recording(path, pipe.model, obj.spec.name, pos, every=args.every,
+                                                  geometry=obj.geometry)
+            items = [("cand", c) for c in cands]
+        else:
+            items = [("index", i) for i in range(args.n)]
+
+        records = []
+        with progress(f"grasps {obj.spec.name}", enabled=not args.json) as update:
+            for k, (kind, it) in enumerate(items):
+                cand = obj.generator.candidate(it) if kind == "index" else it
+                if cand is None:
+                    update(k + 1, len(items))
+                    continue
+                rec = pipe.run_candidate(args.object, cand, (label,), physics=not args.no_physics)
+                from ..geometry.fcl_contacts import finger_contacts_from_dict
+
+                ex = evaluate(finger_contacts_from_dict(rec["contacts"]), props, cfg)
+                rec["rules"] = ex.to_dict()
+                rec["accepted"] = bool(ex.grasped)
+                key = next(iter(rec["truth"]), None)
+                rec["stable"] = None if key is None else bool(rec["truth"][key]["stable"])
+                records.append(rec)
+                update(k + 1, len(items))
+    finally:
+        pipe.close()
+
+    acc = np.array([r["accepted"] for r in records], dtype=bool)
+    summary = {"object": obj.spec.name, "candidates": len(records), "accepted": int(acc.sum())}
+    if args.no_physics:
+        summary.update({"stable": None, "agreement": None, "precision": None, "recall": None, "f1": None})
+    else:
+        st = np.array([r["stable"] for r in records], dtype=bool)
+        a = agreement(acc, st)
+        summary.update({"stable": int(st.sum()),
+                        "agreement": float(np.mean(acc == st)) if len(records) else 0.0,
+                        "precision": float(a.precision[0]), "recall": float(a.recall[0]), "f1": float(a.f1[0])})
+    summary.update({"material": obj.material, "mass_kg": obj.mass, "tried": len(items),
+                    "rules": {"angle_deg": cfg.material_values(obj.material)[0], "pairing": cfg.pairing,
+                              "friction": cfg.material_values(obj.material)[1], "finger_force": cfg.finger_force},
+                    "physics_friction": obj.physics_friction(label), "seed": args.seed})
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / "candidates.jsonl").open("w") as fh:
+            for r in records:
+                fh.write(json.dumps(r) + "\n")
+        from ..geometry.candidates import GraspCandidate
+
+        save_candidates(out / "poses.jsonl", [GraspCandidate.from_dict(r["candidate"]) for r in records],
+                        {"object": obj.spec.name, "seed": args.seed})
+        summary["pictures"] = _pictures(out, obj, records, pipe)
+        (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        summary["out"] = str(out)
+    if args.json:
+        print_json(summary)
+        return 0
+    print(f"{obj.spec.name} ({obj.material}, {obj.mass * 1000:.0f} g): {summary['candidates']} candidates "
+          f"of {len(items)} tried, {summary['accepted']} accepted by the rules"
+          + ("" if args.no_physics else
+             f", {summary['stable']} physically stable; agreement {summary['agreement']:.3f}, precision "
+             f"{summary['precision']:.3f}, recall {summary['recall']:.3f}, F1 {summary['f1']:.3f}"))
+    for r in records[:10]:
+        reasons = "; ".join(r["rules"]["reasons"][:2])
+        phys = "" if r["stable"] is None else (" physics: stable" if r["stable"] else
+                                                f" physics: failed in {r['truth'][next(iter(r['truth']))]['failed_phase']}")
+        print(f"  #{r['index']:>4} {'ACCEPT' if r['accepted'] else 'reject'} ({reasons}).{phys}")
+    if len(records) > 10:
+        print(f"  ... {len(records) - 10} more" + (f" in {args.out}/candidates.jsonl" if args.out else ""))
+    return 0
+
+
+def _pictures(out: Path, obj, records: list, pipe) -> list[str]:
+    """Draw up to PICTURES_EACH accepted and rejected candidates."""
+    from ..geometry.candidates import GraspCandidate
+    from ..validate.plots import grasp_picture
+
+    names = []
+    model = pipe.model
+    for accepted in (True, False):
+        chosen = [r for r in records if r["accepted"] == accepted][:PICTURES_EACH]
+        for r in chosen:
+            c = GraspCandidate.from_dict(r["candidate"])
+            pts = model.fk_world(c.angles, c.palm_position, c.palm2world)
+            segs = np.concatenate([pts[:, k:k + 2] for k in range(3)], axis=0)
+            radii = np.repeat([f.radius for f in model.fingers], 3)
+            he, hc = model.palm_half_extents, model.palm_box_center
+            corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * he + hc
+            corners = corners @ c.palm2world.T + c.palm_position
+            con = r["contacts"]
+            pts_c = np.array(con["points"]).reshape(-1, 3)
+            nrm_c = np.array(con["normals"]).reshape(-1, 3)
+            if con.get("palm"):
+                pts_c = np.vstack([pts_c, con["palm"]["point"]])
+                nrm_c = np.vstack([nrm_c, con["palm"]["normal"]])
+            verdict = "accepted" if accepted else "rejected"
+            phys = "" if r["stable"] is None else (", stable" if r["stable"] else ", not stable")
+            name = f"grasp_{r['index']:04d}_{verdict}.png"
+            grasp_picture(out / name, obj.geometry.vertices, obj.geometry.faces, segs, radii, corners, pts_c, nrm_c,
+                          f"#{r['index']} {verdict}{phys}: {', '.join(con['fingers']) or 'no finger'}")
+            names.append(name)
+    return names

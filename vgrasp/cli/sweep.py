@@ -1,0 +1,75 @@
+"""``vgrasp sweep CONFIG.toml``: score grasp-rule settings against physics over objects × candidates."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ._common import print_json
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="sweep rule thresholds (θ, pairing, μ, finger force) against a physics ground truth",
+        description="Run a threshold sweep (a TOML config, e.g. experiments/sweeps/smoke.toml): grasp candidates on "
+        "the configured objects, their geometry-only contacts, a physics ground truth per candidate and physics μ, "
+        "then the verdicts of every rule setting scored against physics (precision, recall, F1, accuracy per "
+        "material), the recommended setting per material and plots. Results go to an SQLite store in --out, one "
+        "row per finished task: re-running the same command after an interruption (even kill -9) resumes. "
+        "--status DIR says how far a run got. See docs/tuning.md.",
+    )
+    p.add_argument("config", nargs="?", metavar="CONFIG.toml", help="the sweep configuration")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: sweeps/<config name>)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes (spawn; default: the CPUs available; 0 = in-process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed cluster at tcp://HOST:PORT")
+    p.add_argument("--status", metavar="DIR", help="print how far the run in DIR got, and exit")
+    p.add_argument("--fresh", action="store_true", help="discard a previous run in --out and start over")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--json", action="store_true",
+                   help='print one JSON object {"out", "tasks": {"total", "done"}, "best": {MATERIAL: {...}}}')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..runner import make_executor, read_status
+
+    if args.status:
+        st = read_status(args.status)
+        if args.json:
+            print_json({"out": str(args.status), "tasks": {"total": st["total"], "done": st["done"]}, "status": st})
+        else:
+            print(f"{args.status}: {st['done']}/{st['total']} tasks done ({st['percent']:.1f} %), "
+                  f"{st['failed']} failed, last session {st['state']}, "
+                  f"{'running now' if st['active'] else 'not running'}; updated {st['updated_at']}")
+        return 0
+    if not args.config:
+        raise InputError("give CONFIG.toml (or --status DIR)")
+    from ..runner import progress_bar
+    from ..sweep import best_json, load_sweep_config, pooled_json, run_sweep
+
+    cfg = load_sweep_config(args.config)
+    out = Path(args.out) if args.out else Path("sweeps") / cfg.name
+    with make_executor(args.workers, args.scheduler) as executor, \
+            progress_bar(f"sweep {cfg.name}", enabled=not args.json) as update:
+        res = run_sweep(cfg, out, executor, progress=update, fresh=args.fresh, command=sys.argv,
+                        plots=not args.no_plots)
+    best = best_json(res.analysis) if res.analysis else {}
+    if args.json:
+        print_json({"out": str(out), "tasks": {"total": res.total, "done": res.done}, "best": best,
+                    "computed": res.computed, "elapsed_s": round(res.elapsed_s, 3), "executor": res.executor,
+                    "candidates": res.analysis["candidates"] if res.analysis else None,
+                    "pooled": pooled_json(res.analysis) if res.analysis else {}})
+        return 0
+    print(f"sweep {cfg.name}: {res.done}/{res.total} tasks ({res.computed} computed now, {res.elapsed_s:.1f} s, "
+          f"{res.executor}) -> {out}")
+    if res.analysis:
+        print(f"{res.analysis['candidates']} candidates x {res.analysis['settings']} settings")
+        for g, b in best.items():
+            print(f"  {g:>16}: theta {b['angle_deg']:g} deg, {b['pairing']}, rule mu {b['friction']:g} "
+                  f"(physics mu {b['physical_friction']:g}), {b['finger_force']:g} N: F1 {b['f1']:.3f} "
+                  f"P {b['precision']:.3f} R {b['recall']:.3f} acc {b['accuracy']:.3f} "
+                  f"({b['stable']}/{b['candidates']} stable)"
+                  + ("" if b["supported"] else " -- no stable candidate: not a recommendation"))
+    return 0

@@ -1,0 +1,526 @@
+"""Threshold sweeps: grasp-rule settings scored against the physics ground truth.
+
+A sweep (:class:`SweepConfig`, a TOML file in ``experiments/sweeps/``) names objects, a number of
+candidates per object, the physics frictions to test and a grid of rule settings (θ, pairing, μ,
+finger_force). The work is split into tasks of a few candidates (:func:`build_tasks`); each task
+generates its candidates, computes their fcl contacts once and their physics outcome once per
+physics friction (:class:`~vgrasp.validate.pipeline.Pipeline`). Tasks run on any
+:mod:`vgrasp.runner` executor and land in its SQLite store, one row per task (resumable after a
+kill). :func:`analyse` then computes the verdicts of *every* setting for every candidate at once
+(:func:`vgrasp.rules.evaluate_settings`) and scores them against physics per material: precision,
+recall, F1, accuracy, the recommended setting, plots.
+
+See ``docs/tuning.md``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .config import PAIRINGS, GraspConfig
+from .contacts import FingerContacts
+from .errors import InputError
+from .geometry.candidates import CandidateConfig
+from .geometry.fcl_contacts import finger_contacts_from_dict
+from .rules import CandidateBatch, SettingsGrid, evaluate_settings
+from .runner import RunStore, Task, batch_size_for, batch_tasks, run_tasks, unbatch, worker_resource
+from .runner.store import manifest_hash
+from .units import GRAVITY
+from .validate.metrics import agreement, best_setting
+from .validate.physics_truth import TruthProtocol
+from .validate.pipeline import MATERIAL, Pipeline, friction_label
+
+#: Per-candidate cost estimates (s) that decide the task size (never a timing of the run itself: the
+#: batch size fixes the task keys, which must be the same when a run resumes). Measured here:
+#: candidate generation + contacts 10–35 ms; rebuilding the physics world ~15 ms; one 240 Hz step
+#: of hand + object at 50 solver iterations ~300 µs (SPEC §7: 290–330 µs; 131 µs at 10). Runs that
+#: fail stop early, so these are upper bounds.
+EST_GEOMETRY_S = 0.025
+EST_WORLD_S = 0.015
+EST_STEP_S = 300e-6
+#: Files written next to the store.
+RECORDS_FILE = "candidates.jsonl"
+#: The group of all candidates together (every material), per physics friction: more physically
+#: stable examples than any one material, so the clearest view of the rule-vs-physics μ gap.
+POOLED = "all"
+METRICS_FILE = "metrics.csv"
+SUMMARY_FILE = "summary.json"
+
+
+def _floats(name: str, v, lo=None, hi=None, positive=False) -> tuple[float, ...]:
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        v = [v]
+    try:
+        out = tuple(float(x) for x in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"grid {name} must be a list of numbers, got {v!r:.60}") from None
+    if not out:
+        raise ValueError(f"grid {name} must not be empty")
+    for x in out:
+        if not math.isfinite(x) or (lo is not None and x <= lo) or (hi is not None and x >= hi) or (positive and x <= 0):
+            raise ValueError(f"grid {name}: value {x} out of range")
+    if len(set(out)) != len(out):
+        raise ValueError(f"grid {name} has repeated values: {list(out)}")
+    return out
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """The rule settings swept (their Cartesian product).
+
+    Defaults: θ 30°–170° in 10° steps around the seed's 90° (seed 001 §4.1), both pairings
+    (SPEC §4), rule μ 0.1–1.2 (finger friction on common materials spans ~0.2–1.0, Derler &
+    Gerhardt 2012), finger_force 2, 5 (SPEC §4's default) and 10 N.
+    """
+
+    angle_deg: tuple[float, ...] = tuple(float(a) for a in range(30, 171, 10))
+    pairing: tuple[str, ...] = PAIRINGS
+    friction: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)
+    finger_force: tuple[float, ...] = (2.0, 5.0, 10.0)
+    # 1e-5 m²: SPEC §4's default (Rule 1 is not swept).
+    collinear_area: float = 1e-5
+
+    def __post_init__(self):
+        s = object.__setattr__
+        s(self, "angle_deg", _floats("angle_deg", self.angle_deg, 0.0, 180.0))
+        s(self, "friction", _floats("friction", self.friction, lo=None, hi=None))
+        if any(m < 0 for m in self.friction):
+            raise ValueError(f"grid friction must be >= 0, got {list(self.friction)}")
+        s(self, "finger_force", _floats("finger_force", self.finger_force, positive=True))
+        p = (self.pairing,) if isinstance(self.pairing, str) else tuple(self.pairing)
+        if not p or any(x not in PAIRINGS for x in p) or len(set(p)) != len(p):
+            raise ValueError(f"grid pairing must be distinct values of {list(PAIRINGS)}, got {list(p)}")
+        s(self, "pairing", p)
+        ca = self.collinear_area
+        if isinstance(ca, bool) or not isinstance(ca, (int, float)) or not (math.isfinite(ca) and ca >= 0):
+            raise ValueError(f"grid collinear_area must be a number >= 0 m², got {ca!r}")
+        s(self, "collinear_area", float(ca))
+
+    def settings(self) -> SettingsGrid:
+        return SettingsGrid.product(self.angle_deg, self.pairing, self.friction, self.finger_force)
+
+    def __len__(self) -> int:
+        return len(self.angle_deg) * len(self.pairing) * len(self.friction) * len(self.finger_force)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A sweep: objects × candidates × physics frictions, scored over a grid of rule settings.
+
+    name : label of the study; objects : names or paths (:func:`vgrasp.objects.resolve_object`);
+    candidates : candidate indices per object (an index whose attempts all fail has no candidate);
+    seed : candidate RNG seed; hand : "right" | "left" (shipped default hands);
+    physics_friction : μ values the physics uses — ``"material"`` (each object's own μ) and/or
+    numbers; grid, protocol, candidate : :class:`SweepGrid`, :class:`TruthProtocol`,
+    :class:`CandidateConfig`; batch : candidates per task (default from the cost estimates, so a
+    task computes for ~0.3 s).
+    """
+
+    name: str
+    objects: tuple[str, ...]
+    candidates: int
+    seed: int = 0
+    hand: str = "right"
+    physics_friction: tuple = (MATERIAL,)
+    grid: SweepGrid = field(default_factory=SweepGrid)
+    protocol: TruthProtocol = field(default_factory=TruthProtocol)
+    candidate: CandidateConfig = field(default_factory=CandidateConfig)
+    batch: int | None = None
+
+    def __post_init__(self):
+        s = object.__setattr__
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name must be a non-empty string, got {self.name!r}")
+        objs = (self.objects,) if isinstance(self.objects, str) else tuple(self.objects)
+        if not objs or any(not isinstance(o, str) or not o for o in objs) or len(set(objs)) != len(objs):
+            raise ValueError(f"objects must be distinct non-empty names, got {list(objs)}")
+        s(self, "objects", objs)
+        for key in ("candidates", "seed"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if key == "candidates" else 0):
+                raise ValueError(f"{key} must be an integer >= {1 if key == 'candidates' else 0}, got {v!r}")
+        if self.hand not in ("right", "left"):
+            raise ValueError(f"hand must be 'right' or 'left', got {self.hand!r}")
+        pf = (self.physics_friction,) if isinstance(self.physics_friction, (str, int, float)) else tuple(self.physics_friction)
+        out = []
+        for v in pf:
+            if v == MATERIAL:
+                out.append(MATERIAL)
+            elif isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0:
+                out.append(float(v))
+            else:
+                raise ValueError(f"physics_friction entries must be 'material' or numbers >= 0, got {v!r}")
+        if not out or len({friction_label(v) for v in out}) != len(out):
+            raise ValueError(f"physics_friction must be distinct and non-empty, got {list(pf)}")
+        s(self, "physics_friction", tuple(out))
+        if self.batch is not None and (isinstance(self.batch, bool) or not isinstance(self.batch, int) or self.batch < 1):
+            raise ValueError(f"batch must be an integer >= 1, got {self.batch!r}")
+
+    # -- derived ------------------------------------------------------------------------------------
+    def per_candidate_s(self) -> float:
+        """Estimated compute time of one candidate (s), from the constants above."""
+        return EST_GEOMETRY_S + len(self.physics_friction) * (EST_WORLD_S + self.protocol.total_steps * EST_STEP_S)
+
+    def batch_size(self) -> int:
+        return self.batch if self.batch is not None else batch_size_for(self.per_candidate_s())
+
+    def setup(self) -> dict:
+        """What a worker needs to evaluate a candidate (JSON-able)."""
+        return {"hand": self.hand, "seed": self.seed, "candidate": asdict(self.candidate),
+                "protocol": asdict(self.protocol), "physics_friction": list(self.physics_friction)}
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "objects": list(self.objects), "candidates": self.candidates, "seed": self.seed,
+                "hand": self.hand, "physics_friction": list(self.physics_friction), "grid": asdict(self.grid),
+                "protocol": asdict(self.protocol), "candidate": asdict(self.candidate), "batch": self.batch_size()}
+
+    def manifest(self) -> dict:
+        """Everything that determines the stored results (the store's resume key)."""
+        from . import __version__
+
+        d = self.to_dict()
+        d.pop("grid")  # the grid only enters the analysis, which reruns from the stored rows
+        d["vgrasp_version"] = __version__
+        return d
+
+
+def _table(data: dict, key: str, cls):
+    sub = data.get(key, {})
+    if not isinstance(sub, dict):
+        raise ValueError(f"[{key}] must be a table, got {sub!r:.60}")
+    names = {f.name for f in fields(cls)}
+    unknown = set(sub) - names
+    if unknown:
+        raise ValueError(f"[{key}]: unknown keys {sorted(unknown)}; allowed: {sorted(names)}")
+    return cls(**sub)
+
+
+def sweep_config_from_dict(data: dict) -> SweepConfig:
+    """Build a :class:`SweepConfig` from a mapping as read from TOML (unknown keys refused)."""
+    top = {"name", "objects", "candidates", "seed", "hand", "physics_friction", "grid", "protocol", "candidate", "batch"}
+    unknown = set(data) - top
+    if unknown:
+        raise ValueError(f"unknown sweep keys {sorted(unknown)}; allowed: {sorted(top)}")
+    rest = {k: v for k, v in data.items() if k not in ("grid", "protocol", "candidate")}
+    try:
+        return SweepConfig(grid=_table(data, "grid", SweepGrid), protocol=_table(data, "protocol", TruthProtocol),
+                           candidate=_table(data, "candidate", CandidateConfig), **rest)
+    except TypeError as e:
+        raise ValueError(str(e)) from None
+
+
+def load_sweep_config(path) -> SweepConfig:
+    """Read a sweep TOML file; ``InputError`` naming the file for unreadable TOML or invalid values."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as e:
+        raise InputError(f"{p}: cannot read sweep config ({e.strerror or e})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{p}: not valid TOML ({e})") from None
+    try:
+        return sweep_config_from_dict(data)
+    except ValueError as e:
+        raise InputError(f"{p}: {e}") from None
+
+
+# -- tasks ----------------------------------------------------------------------------------------------
+def _pipeline(setup: dict) -> Pipeline:
+    key = "vgrasp.sweep.pipeline:" + manifest_hash(setup)[:16]
+
+    def make() -> Pipeline:
+        return Pipeline(setup["hand"], CandidateConfig(**setup["candidate"]), TruthProtocol(**setup["protocol"]),
+                        setup["seed"])
+
+    return worker_resource(key, make)
+
+
+def sweep_item(index: int, object_name: str, setup: dict) -> dict:
+    """One candidate of one object (runs in a worker; module-level so workers can import it)."""
+    return _pipeline(setup).run_index(object_name, index, setup["physics_friction"])
+
+
+def build_tasks(config: SweepConfig) -> list[Task]:
+    """The sweep's tasks: per object, consecutive candidate indices in batches; keys
+    ``"<object>/<first>-<last>"`` (zero-padded)."""
+    setup = config.setup()
+    size = config.batch_size()
+    tasks: list[Task] = []
+    for name in config.objects:
+        tasks += batch_tasks(sweep_item, range(config.candidates), size, prefix=name, args=(name, setup))
+    return tasks
+
+
+@dataclass(frozen=True)
+class SweepRun:
+    """What :func:`run_sweep` did: the runner's report and the analysis (None when unfinished)."""
+
+    out: Path
+    total: int
+    done: int
+    computed: int
+    elapsed_s: float
+    executor: str
+    analysis: dict | None
+
+
+def run_sweep(config: SweepConfig, out, executor, *, progress: Callable[[int, int], None] | None = None,
+              fresh: bool = False, command: Any = None, plots: bool = True) -> SweepRun:
+    """Run (or resume) a sweep into ``out`` and analyse it.
+
+    Parameters
+    ----------
+    config : SweepConfig
+    out : output folder (the store ``results.sqlite`` and the analysis files go there)
+    executor : a :mod:`vgrasp.runner` executor
+    progress : callable(done, total), optional
+    fresh : discard a previous run in ``out``
+    command : recorded in the store (e.g. ``sys.argv``)
+    plots : write the PNG plots
+    """
+    out = Path(out)
+    tasks = build_tasks(config)
+    with RunStore.open(out, config.manifest(), command=command, fresh=fresh, executor=executor.describe()) as store:
+        report = run_tasks(store, tasks, executor, progress=progress)
+        records = unbatch(store.results())
+        store.close("finished" if report.done == report.total else "interrupted")
+    analysis = None
+    if report.done == report.total:
+        analysis = analyse(config, records, out, plots=plots)
+    return SweepRun(out, report.total, report.done, report.computed, report.elapsed_s, report.executor, analysis)
+
+
+# -- analysis -------------------------------------------------------------------------------------------
+def _fc(rec: dict) -> FingerContacts:
+    return finger_contacts_from_dict(rec["contacts"])
+
+
+def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bool = True) -> dict:
+    """Verdicts of every setting for every candidate, scored against physics per group.
+
+    A group is a material (the objects' material names) at one physics friction: ``"wood"`` for
+    the material's own μ, ``"wood@0.3"`` for a numeric one. Returns (and writes to ``out`` when given:
+    ``metrics.csv``, ``candidates.jsonl``, ``summary.json``, plots) a dict with ``groups`` →
+    ``{group: {"best": {...}, "default": {...}, "candidates", "stable", "physical_friction"}}``.
+    """
+    recs = [r for r in records if r.get("candidate") is not None]
+    grid = config.grid.settings()
+    fcs = [_fc(r) for r in recs]
+    dist = np.array([[0.0, 0.0, -r["mass"] * GRAVITY] for r in recs]).reshape(-1, 3)
+    t0 = time.perf_counter()
+    if recs:
+        verdicts = evaluate_settings(CandidateBatch.from_finger_contacts(fcs, dist), grid, config.grid.collinear_area)
+        grasped = verdicts.grasped
+    else:
+        grasped = np.zeros((0, len(grid)), bool)
+    verdict_s = time.perf_counter() - t0
+    labels = [friction_label(v) for v in config.physics_friction]
+    materials = np.array([r["material"] for r in recs])
+    groups: dict[str, dict] = {}
+    rows = []
+    setting = [grid.setting(i) for i in range(len(grid))]
+    for label in labels:
+        for mat in sorted(set(materials.tolist())) + [POOLED]:
+            m = np.ones(len(recs), bool) if mat == POOLED else materials == mat
+            if not m.any():
+                continue
+            truth = np.array([recs[i]["truth"][label]["stable"] for i in np.nonzero(m)[0]], dtype=bool)
+            mus = {float(recs[i]["truth"][label]["friction"]) for i in np.nonzero(m)[0]}
+            mu_phys = mus.pop() if len(mus) == 1 else None  # pooled over materials at their own μ: mixed
+            g = mat if label == MATERIAL else f"{mat}@{float(label):g}"
+            a = agreement(grasped[m], truth)
+            b = best_setting(a)
+            f1, pr, rc, acc = a.f1, a.precision, a.recall, a.accuracy
+            for i in range(len(grid)):
+                rows.append({"group": g, **setting[i], "tp": int(a.tp[i]), "fp": int(a.fp[i]), "fn": int(a.fn[i]),
+                             "tn": int(a.tn[i]), "precision": float(pr[i]), "recall": float(rc[i]), "f1": float(f1[i]),
+                             "accuracy": float(acc[i])})
+            d = _default_index(grid, mu_phys if mu_phys is not None else GraspConfig().friction)
+            groups[g] = {
+                "material": mat, "physical_friction": mu_phys, "candidates": int(m.sum()), "stable": int(truth.sum()),
+                "objects": sorted({recs[i]["object"] for i in np.nonzero(m)[0]}),
+                "best": {**_row(setting[b], a, b),
+                         "friction_ratio": (setting[b]["friction"] / mu_phys) if mu_phys else None,
+                         # with no physically stable candidate every setting has F1 = 0: the "best" is then
+                         # only the most-rejecting one (accuracy), not a recommendation
+                         "supported": bool(truth.any())},
+                "default": None if d is None else _row(setting[d], a, d),
+                "_f1": f1, "_pr": pr, "_rc": rc,
+            }
+    result = {"name": config.name, "candidates": len(recs), "indices": len(records), "settings": len(grid),
+              "verdict_s": verdict_s, "groups": {k: {kk: vv for kk, vv in v.items() if not kk.startswith("_")}
+                                                 for k, v in groups.items()}}
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / METRICS_FILE).open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]) if rows else ["group"])
+            w.writeheader()
+            w.writerows(rows)
+        with (out / RECORDS_FILE).open("w") as fh:
+            for r in records:
+                fh.write(json.dumps(r) + "\n")
+        if plots:
+            result["plots"] = _plots(config, grid, groups, out)
+        (out / SUMMARY_FILE).write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
+def _row(s: dict, a, i: int) -> dict:
+    return {"angle_deg": s["angle_deg"], "pairing": s["pairing"], "friction": s["friction"],
+            "finger_force": s["finger_force"], "f1": float(a.f1[i]), "precision": float(a.precision[i]),
+            "recall": float(a.recall[i]), "accuracy": float(a.accuracy[i]), "accepted": int(a.tp[i] + a.fp[i])}
+
+
+def _default_index(grid: SettingsGrid, mu: float) -> int | None:
+    """The grid point nearest the engine's defaults (θ 90°, all-pairs, μ = the physical μ, 5 N)."""
+    if len(grid) == 0:
+        return None
+    cost = (np.abs(grid.angle_deg - 90.0) / 10 + grid.opposition * 100 + np.abs(grid.friction - mu) * 10
+            + np.abs(grid.finger_force - 5.0))
+    return int(np.argmin(cost))
+
+
+def _plots(config: SweepConfig, grid: SettingsGrid, groups: dict, out: Path) -> dict:
+    from .validate.plots import f1_heatmap, precision_recall
+
+    angles, frictions = list(config.grid.angle_deg), list(config.grid.friction)
+    made = {}
+    for g, info in groups.items():
+        b = info["best"]
+        sel = (grid.opposition == (b["pairing"] == "opposition")) & (grid.finger_force == b["finger_force"])
+        f1 = np.zeros((len(angles), len(frictions)))
+        for i in np.nonzero(sel)[0]:
+            f1[angles.index(float(grid.angle_deg[i])), frictions.index(float(grid.friction[i]))] = info["_f1"][i]
+        safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in g)
+        h = f1_heatmap(out / f"f1_{safe}.png", angles, frictions, f1,
+                       f"{g}: F1 vs physics ({b['pairing']}, {b['finger_force']:g} N); "
+                       f"{info['stable']}/{info['candidates']} stable", info["physical_friction"])
+        labels = ["opposition" if o else "all-pairs" for o in grid.opposition]
+        p = precision_recall(out / f"pr_{safe}.png", info["_pr"], info["_rc"], labels, f"{g}: every setting",
+                             best=_index_of(grid, b))
+        made[g] = {"f1_heatmap": h.name, "precision_recall": p.name}
+    return made
+
+
+def _index_of(grid: SettingsGrid, b: dict) -> int:
+    m = ((grid.angle_deg == b["angle_deg"]) & (grid.opposition == (b["pairing"] == "opposition"))
+         & (grid.friction == b["friction"]) & (grid.finger_force == b["finger_force"]))
+    return int(np.nonzero(m)[0][0])
+
+
+def pooled_json(analysis: dict) -> dict:
+    """The pooled groups (every material together) per physics friction: ``{"all": {...}, "all@0.3": ...}``."""
+    return {g: {**info["best"], "physical_friction": info["physical_friction"], "candidates": info["candidates"],
+                "stable": info["stable"]}
+            for g, info in analysis["groups"].items() if info["material"] == POOLED}
+
+
+def best_json(analysis: dict) -> dict:
+    """The ``best`` object of ``vgrasp sweep --json``: per group the issue's keys (+ extras)."""
+    out = {}
+    for g, info in analysis["groups"].items():
+        if info["material"] == POOLED:
+            continue
+        b = info["best"]
+        out[g] = {"angle_deg": b["angle_deg"], "pairing": b["pairing"], "friction": b["friction"], "f1": b["f1"],
+                  "precision": b["precision"], "recall": b["recall"], "finger_force": b["finger_force"],
+                  "accuracy": b["accuracy"], "physical_friction": info["physical_friction"],
+                  "friction_ratio": b["friction_ratio"], "candidates": info["candidates"], "stable": info["stable"],
+                  "supported": b["supported"]}
+    return out
+
+
+__all__ = ["SweepConfig", "SweepGrid", "SweepRun", "analyse", "bench_sweep_scaling", "best_json",
+           "build_tasks", "load_sweep_config", "pooled_json",
+           "run_sweep", "sweep_config_from_dict", "sweep_item"]
+
+
+# -- benchmark ------------------------------------------------------------------------------------------
+#: The sweep timed by :func:`bench_sweep_scaling` (shipped; finishes in < 1 min on 2 cores).
+SMOKE_CONFIG = Path(__file__).resolve().parents[1] / "experiments" / "sweeps" / "smoke.toml"
+
+
+#: Candidates per object in the scaling benchmark: enough work (~10 s on one core) that the pool's
+#: start-up (~1 s of spawning and imports per worker) does not dominate.
+BENCH_SCALING_CANDIDATES = 72
+
+
+def bench_sweep_scaling(config_path=SMOKE_CONFIG, workers: Sequence[int] = (1, 2),
+                        candidates: int = BENCH_SCALING_CANDIDATES) -> dict:
+    """Wall time of the same sweep on 1 and 2 pool workers (key ``sweep_speedup_2v1``, target ≥ 1.7).
+
+    The smoke config with ``candidates`` per object; each run starts fresh in a temporary folder
+    (pool start-up included; plots skipped) and the stored rows of the runs are compared
+    (``sweep_rows_equal``). Run it on an otherwise idle machine: it measures cores, not code.
+    """
+    import tempfile
+    from dataclasses import replace
+
+    from .runner import PoolExecutor
+
+    cfg = replace(load_sweep_config(config_path), candidates=int(candidates))
+    times, texts, spans = {}, {}, {}
+    with tempfile.TemporaryDirectory(prefix="vgrasp-bench-sweep-") as tmp:
+        for w in workers:
+            out = Path(tmp) / f"w{w}"
+            t0 = time.perf_counter()
+            with PoolExecutor(w) as ex:
+                run_sweep(cfg, out, ex, plots=False)
+            times[w] = time.perf_counter() - t0
+            with RunStore.open_existing(out) as store:
+                texts[w] = store.result_texts()
+                rows = store.rows()
+                spans[w] = max(r.finished_at for r in rows) - min(r.started_at for r in rows)
+    base = times[workers[0]]
+    out = {f"sweep_{w}_workers_s": t for w, t in times.items()}
+    # first task started → last task finished: the same runs without the pools' start-up
+    out.update({f"sweep_{w}_workers_task_span_s": t for w, t in spans.items()})
+    if 2 in spans:
+        out["sweep_task_span_speedup_2v1"] = spans[workers[0]] / spans[2]
+    out["machine_speedup_2v1"] = _machine_speedup()
+    out["sweep_speedup_2v1"] = base / times[2] if 2 in times else None
+    out["sweep_rows_equal"] = all(t == texts[workers[0]] for t in texts.values())
+    out["sweep_tasks"] = len(build_tasks(cfg))
+    return out
+
+
+#: Iterations of the pure-Python loop that measures how much two processes can run at once here.
+SPIN_ITERATIONS = 5_000_000
+
+
+def _spin(n: int) -> float:
+    """A pure-Python CPU loop (no I/O, no GIL sharing across processes); returns its wall time."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i
+    return time.perf_counter() - t0
+
+
+def _machine_speedup() -> float:
+    """Same-run baseline of :func:`bench_sweep_scaling`: the speed-up of two spawned processes each
+    running the same CPU loop over one process running it twice. ~2 on two idle cores; less when
+    other work shares the CPUs (then the sweep cannot scale either)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(_spin, [1000, 1000])  # start-up outside the timing
+        t0 = time.perf_counter()
+        pool.map(_spin, [SPIN_ITERATIONS])
+        pool.map(_spin, [SPIN_ITERATIONS])
+        one = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pool.map(_spin, [SPIN_ITERATIONS, SPIN_ITERATIONS], chunksize=1)
+        two = time.perf_counter() - t0
+    return one / two

@@ -1,0 +1,367 @@
+"""Physics ground truth of a grasp candidate: does the object really stay in a friction-only hand?
+
+The protocol (:class:`TruthProtocol`, every number in it is a sweep-config parameter):
+
+1. **Place** — the object (its material's restitution, friction μ as given) is held at
+   :data:`OBJECT_POSITION` by a fixed constraint (the *support*); the physics hand
+   (:class:`~vgrasp.sim.hand_body.HandBody`: palm on a bounded-force constraint, fingers on bounded
+   motors, no attachment of any kind, friction 1.0 so the pair coefficient is the object's μ) is
+   reset to the candidate's pose with its contact angles.
+2. **Close** — the finger targets are driven a little past contact (``overshoot`` along each
+   finger's closing synergy) for ``close_s``; each joint motor's torque is bounded by
+   ``finger_torque_nm``, so the squeeze force is bounded.
+3. **Release** — the support constraint is removed. The object's pose relative to the palm at this
+   instant is the reference.
+4. **Hold** — gravity only, for ``hold_s``.
+5. **Shake** — for each axis in ``axes`` (world x, y, z) the *palm target* moves by
+   ``D (1 − cos ωt)`` along the axis for one period (ω = 2π ``shake_hz``, D = a / ω²): the hand's
+   acceleration is ``a cos ωt``, i.e. +a, −a and +a again along the axis (so ±x, ±y, ±z), peak
+   ``shake_accel`` m/s². The motion is applied by moving the hand's target, never by forces on the
+   object.
+
+**Success** (``stable``) = at every step after the release the object's origin stays within
+``tolerance_m`` of its reference position in the palm frame and its orientation within
+``rotation_limit_deg`` of the reference. ``dropped``: after a failure the hand is held still for
+``drop_check_s``; the object is dropped if it is then more than ``drop_distance_m`` from its
+reference. The run stops at the first failing step (the outcome is then
+known), which makes unstable candidates cheap.
+
+One :class:`TruthWorld` per worker process holds one DIRECT :class:`~vgrasp.sim.Sim` (one client,
+reused); each candidate runs in a world rebuilt with ``resetSimulation`` on it, so its outcome does
+not depend on what ran before it in the same process (tested; ``reuse_state=True`` trades that for
+``saveState``/``restoreState``, see :class:`TruthWorld`).
+PyBullet is only called through ``sim.client``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import pybullet
+
+from ..contacts import aggregate_by_finger, contacts_from_pybullet
+from ..hand.model import HandModel
+from ..objects.body import ObjectBody, load_object
+from ..objects.spec import ObjectSpec
+from ..sim.hand_body import HandBody, HandBodyConfig
+from ..sim.world import Sim, SimConfig
+from ..units import FINGERS, GRAVITY
+
+#: Force bound of the support constraint (N): far above any squeeze (5 fingers × ~10 N), so the
+#: object stays put while the fingers close.
+SUPPORT_MAX_FORCE_N = 1e4
+#: Where the object frame is put in the physics world (m): well above anything, no ground is loaded
+#: (a dropped object just falls).
+OBJECT_POSITION = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class TruthProtocol:
+    """The physics ground-truth protocol (see the module docstring). SI units.
+
+    close_s
+        Squeeze time with the object still supported. 0.15 s: the bounded finger motors reach their
+        torque bound within a few steps; 36 steps at 240 Hz let the contacts settle.
+    overshoot
+        Drive targets this far past the contact closure, in synergy units (t ∈ [0, 1] spans open →
+        closed; 0.1 ≈ 10° per joint), so that every finger in contact keeps pressing.
+    finger_torque_nm
+        Bound of each finger joint motor, N m. 0.3 N m: fingertip forces of a few newtons (measured
+        1–8 N per finger, recorded per candidate), the order of the rules' default ``finger_force``
+        of 5 N (SPEC §4).
+    finger_position_gain, finger_velocity_gain
+        PyBullet position-motor gains of the fingers. kp = 0.05 makes a finger compliant (it
+        corrects 5 % of its error per step, so a squeezed object can find the position where the
+        finger forces balance, as soft human fingers let it); with kp = 1 (the tracking hand's
+        value) every finger pushes at its torque bound and unequal fingers expel most objects
+        (docs/tuning.md).
+    palm_max_force_n
+        Bound of the palm constraint, N (HandBodyConfig's 60 N: lifts hand + a 0.7 kg gun and shakes them).
+    hold_s
+        Gravity-only hold after the release (0.25 s: a slipping object moves > 1 cm within it at g).
+    shake_accel
+        Peak hand acceleration of each shake, m/s². 0.3 g ≈ 2.9 m/s²: a brisk hand motion (hand
+        transport peaks at ~2–5 m/s² in reach-to-grasp studies); judgement call.
+    shake_hz
+        Shake frequency (4 Hz: one period 0.25 s; with 0.3 g the displacement amplitude is 4.7 mm).
+    axes
+        World axes shaken, in order.
+    tolerance_m, rotation_limit_deg
+        Success: the object's centre of mass stays within 1 cm (the issue's criterion) of its
+        position relative to the palm. The rotation is always measured and reported; a limit is
+        optional (None = off, the default): PyBullet's point contacts have no torsional friction
+        here (spinning friction 0, as objects are loaded), so a two-finger pinch lets the object
+        swing about the pinch axis while still holding it.
+    drop_distance_m, drop_check_s
+        After a failure the hand is held still for ``drop_check_s`` more (0.2 s: a free object
+        falls 20 cm); an object then further than ``drop_distance_m`` (5 cm) from its reference
+        pose has been dropped (rather than merely slipped).
+    solver_iterations, timestep_s
+        Physics settings (SimConfig). 50 iterations (PyBullet's default, SPEC §7's squeeze test):
+        measured on 90 candidates (sphere, pepper shaker, gun), 20 iterations agree with 50 on
+        97 % of outcomes at the materials' μ but on 93 % at μ = 1, where 50 holds twice as many
+        grasps (11 vs 5): fewer iterations under-resolve friction. 10 iterations agree on 90–93 %.
+    """
+
+    close_s: float = 0.1
+    settle_s: float = 0.1
+    overshoot: float = 0.1
+    finger_torque_nm: float = 0.3
+    finger_position_gain: float = 0.05
+    finger_velocity_gain: float = 0.3
+    palm_max_force_n: float = 60.0
+    hold_s: float = 0.25
+    shake_accel: float = 0.3 * GRAVITY
+    shake_hz: float = 4.0
+    axes: str = "xyz"
+    tolerance_m: float = 0.01
+    rotation_limit_deg: float | None = None
+    drop_distance_m: float = 0.05
+    drop_check_s: float = 0.2
+    solver_iterations: int = 50
+    timestep_s: float = 1.0 / 240.0
+
+    def __post_init__(self):
+        for name in ("close_s", "settle_s", "finger_torque_nm", "palm_max_force_n", "shake_hz", "tolerance_m",
+                     "drop_distance_m", "drop_check_s", "timestep_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in ("overshoot", "hold_s", "shake_accel"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        rl = self.rotation_limit_deg
+        if rl is not None and (isinstance(rl, bool) or not isinstance(rl, (int, float)) or not 0 < rl <= 180):
+            raise ValueError(f"rotation_limit_deg must be None or in (0, 180], got {rl!r}")
+        if not isinstance(self.axes, str) or any(a not in "xyz" for a in self.axes) or len(set(self.axes)) != len(self.axes):
+            raise ValueError(f"axes must be distinct letters of 'xyz', got {self.axes!r}")
+        it = self.solver_iterations
+        if isinstance(it, bool) or not isinstance(it, int) or not 1 <= it <= 1000:
+            raise ValueError(f"solver_iterations must be an integer in [1, 1000], got {it!r}")
+        if self.timestep_s > 0.05:
+            raise ValueError(f"timestep_s must be <= 0.05 s, got {self.timestep_s}")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TruthProtocol":
+        names = {f.name for f in fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown protocol keys {sorted(unknown)}; allowed: {sorted(names)}")
+        return cls(**d)
+
+    def steps(self, seconds: float) -> int:
+        return int(round(seconds / self.timestep_s))
+
+    @property
+    def total_steps(self) -> int:
+        """Steps of a run that does not stop early."""
+        return self.steps(self.close_s) + self.steps(self.hold_s) + len(self.axes) * self.steps(1.0 / self.shake_hz)
+
+
+@dataclass(frozen=True)
+class TruthResult:
+    """The physics outcome of one candidate at one μ.
+
+    stable : the success criterion held throughout; dropped : ended beyond ``drop_distance_m``;
+    failed_phase : None | "hold" | "shake-x" | ...; max_displacement_m, max_rotation_deg : largest
+    excursion from the reference pose in the palm frame (up to the stop); fingers : fingers touching
+    at the end of the squeeze; finger_forces_n : their total normal forces (N) then; steps : physics
+    steps run; wall_s : compute time.
+    """
+
+    stable: bool
+    dropped: bool
+    failed_phase: str | None
+    max_displacement_m: float
+    max_rotation_deg: float
+    fingers: tuple[str, ...]
+    finger_forces_n: tuple[float, ...]
+    palm_contact: bool
+    steps: int
+    wall_s: float = field(default=0.0, compare=False)
+
+    def to_dict(self) -> dict:
+        return {"stable": self.stable, "dropped": self.dropped, "failed_phase": self.failed_phase,
+                "max_displacement_m": self.max_displacement_m, "max_rotation_deg": self.max_rotation_deg,
+                "fingers": list(self.fingers), "finger_forces_n": list(self.finger_forces_n),
+                "palm_contact": self.palm_contact, "steps": self.steps}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TruthResult":
+        return cls(bool(d["stable"]), bool(d["dropped"]), d["failed_phase"], float(d["max_displacement_m"]),
+                   float(d["max_rotation_deg"]), tuple(d["fingers"]), tuple(float(f) for f in d["finger_forces_n"]),
+                   bool(d["palm_contact"]), int(d["steps"]))
+
+
+def _quat_angle_deg(q: tuple, r: tuple) -> float:
+    d = abs(q[0] * r[0] + q[1] * r[1] + q[2] * r[2] + q[3] * r[3])
+    return math.degrees(2.0 * math.acos(min(1.0, d)))
+
+
+class TruthWorld:
+    """One worker's physics world for ground-truth runs (one DIRECT client, reused).
+
+    Parameters
+    ----------
+    model : HandModel
+    protocol : TruthProtocol
+        Its solver settings configure the Sim; its torque and force bounds the hand.
+    reuse_state : bool
+        False (default): every candidate runs in a freshly built world (``resetSimulation`` on the
+        same client, object and hand loaded again, ~10 ms). True: the world is built once per
+        object and μ and each candidate starts from ``restoreState`` — faster, but measured here
+        not history-free for compound objects (the mug, 35 convex parts: 2 of 10 outcomes changed
+        in the 7th decimal when the candidates ran in another order; single hulls matched exactly),
+        and a resumed or distributed sweep must not depend on which candidates a worker ran before.
+    """
+
+    def __init__(self, model: HandModel, protocol: TruthProtocol | None = None, *, reuse_state: bool = False):
+        self.model = model
+        self.reuse_state = bool(reuse_state)
+        self.protocol = protocol or TruthProtocol()
+        p = self.protocol
+        self.sim = Sim(SimConfig(timestep_s=p.timestep_s, solver_iterations=p.solver_iterations))
+        self.hand_config = HandBodyConfig(palm_max_force_n=p.palm_max_force_n, finger_max_torque_nm=p.finger_torque_nm,
+                                          finger_position_gain=p.finger_position_gain,
+                                          finger_velocity_gain=p.finger_velocity_gain)
+        self._scene_key: tuple | None = None
+        self._state: int | None = None
+        self.hand: HandBody | None = None
+        self.body: ObjectBody | None = None
+        self.scenes_built = 0
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # -- scene --------------------------------------------------------------------------------------
+    def _scene(self, spec: ObjectSpec, friction: float) -> None:
+        key = (spec.name, str(spec.mesh), repr(spec.scale), spec.material, float(friction))
+        if key == self._scene_key and self.reuse_state:
+            self.sim.client.restoreState(self._state)
+            return
+        sim = self.sim
+        sim.reset()
+        self.body = load_object(sim, spec, OBJECT_POSITION)
+        sim.client.changeDynamics(self.body.body_id, -1, lateralFriction=float(friction))
+        far = np.asarray(OBJECT_POSITION) + [0.0, 0.0, 0.5]
+        self.hand = HandBody(sim, self.model, far, np.eye(3), None, self.hand_config)
+        self._state = sim.client.saveState()
+        self._scene_key = key
+        self.scenes_built += 1
+
+    # -- one candidate ------------------------------------------------------------------------------
+    def run(self, spec: ObjectSpec, candidate, friction: float, synergy=None) -> TruthResult:
+        """Run the protocol on ``candidate`` (a :class:`~vgrasp.geometry.candidates.GraspCandidate`,
+        object frame) with the object's friction set to ``friction``.
+
+        ``synergy`` : the hand's :class:`~vgrasp.geometry.candidates.ClosingSynergy` (default: the
+        model's) — the overshoot direction.
+        """
+        if not (math.isfinite(friction) and friction >= 0):
+            raise ValueError(f"friction must be a finite number >= 0, got {friction}")
+        from ..geometry.candidates import synergy_for
+
+        t0 = time.perf_counter()
+        p = self.protocol
+        self._scene(spec, friction)
+        syn = synergy or synergy_for(self.model)
+        c = self.sim.client
+        hand, body = self.hand, self.body
+        obj_id = body.body_id
+        origin = np.asarray(OBJECT_POSITION, dtype=float)
+        pos = origin + candidate.palm_position
+        rot = np.asarray(candidate.palm2world)
+        q_contact = np.asarray(candidate.angles)
+        closure = np.nan_to_num(np.asarray(candidate.closure, dtype=float), nan=0.0)
+        q_target = self.model.clamp(q_contact + p.overshoot * syn.delta * (closure < 1.0)[:, None])
+
+        body.set_pose(OBJECT_POSITION)
+        hand.reset_to(pos, rot, q_contact)
+        com_p, com_q = c.getBasePositionAndOrientation(obj_id)
+        support = c.createConstraint(obj_id, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0], com_p,
+                                     childFrameOrientation=com_q)
+        c.changeConstraint(support, com_p, jointChildFrameOrientation=com_q, maxForce=SUPPORT_MAX_FORCE_N)
+        hand.drive(pos, rot, q_target)
+        step = c.stepSimulation
+        steps = 0
+        for _ in range(p.steps(p.close_s)):
+            step()
+        steps += p.steps(p.close_s)
+        fc = aggregate_by_finger(contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj_id), obj_id,
+                                                        hand.link_map, hand.body))
+        fingers = tuple(FINGERS[i] for i in fc.fingers.tolist())
+        forces = tuple(round(float(f), 6) for f in fc.forces.tolist())
+        palm_contact = fc.palm is not None
+        c.removeConstraint(support)
+        # settle: the support becomes a pure gravity compensation (no position hold), so the object
+        # can move to where the finger forces balance before the test starts
+        lift = [0.0, 0.0, body.mass * self.sim.config.gravity]
+        n_settle = p.steps(p.settle_s)
+        for _ in range(n_settle):
+            c.applyExternalForce(obj_id, -1, lift, c.getBasePositionAndOrientation(obj_id)[0], pybullet.WORLD_FRAME)
+            step()
+        steps += n_settle
+
+        body_pose = c.getBasePositionAndOrientation
+        inv = c.invertTransform
+        mul = c.multiplyTransforms
+        hb = hand.body
+
+        def relative():
+            pp, pq = body_pose(hb)
+            op, oq = body_pose(obj_id)
+            ip, iq = inv(pp, pq)
+            return mul(ip, iq, op, oq)
+
+        ref_p, ref_q = relative()
+        tol = p.tolerance_m
+        rot_lim = math.inf if p.rotation_limit_deg is None else p.rotation_limit_deg
+        max_d, max_r = 0.0, 0.0
+        failed = None
+
+        def check() -> bool:
+            nonlocal max_d, max_r
+            rp, rq = relative()
+            d = math.dist(rp, ref_p)
+            r = _quat_angle_deg(rq, ref_q)
+            if d > max_d:
+                max_d = d
+            if r > max_r:
+                max_r = r
+            return d <= tol and r <= rot_lim
+
+        phases = [("hold", None)] + [(f"shake-{a}", "xyz".index(a)) for a in p.axes]
+        omega = 2 * math.pi * p.shake_hz
+        amp = p.shake_accel / (omega * omega)
+        for name, axis in phases:
+            n = p.steps(p.hold_s) if axis is None else p.steps(1.0 / p.shake_hz)
+            for k in range(n):
+                if axis is not None and amp > 0:
+                    target = pos.copy()
+                    target[axis] += amp * (1.0 - math.cos(omega * (k + 1) * p.timestep_s))
+                    hand.drive(target, rot, q_target)
+                step()
+                steps += 1
+                if not check():
+                    failed = name
+                    break
+            if failed:
+                break
+        dropped = False
+        if failed:
+            # slipped or fell out? keep the hand where it is for a moment and look again
+            n = p.steps(p.drop_check_s)
+            for _ in range(n):
+                step()
+            steps += n
+            rp, _ = relative()
+            dropped = math.dist(rp, ref_p) > p.drop_distance_m
+        return TruthResult(stable=failed is None, dropped=dropped, failed_phase=failed, max_displacement_m=round(max_d, 9),
+                           max_rotation_deg=round(max_r, 6), fingers=fingers, finger_forces_n=forces,
+                           palm_contact=palm_contact, steps=steps, wall_s=time.perf_counter() - t0)
+
+
+__all__ = ["OBJECT_POSITION", "TruthProtocol", "TruthResult", "TruthWorld"]
