@@ -452,7 +452,7 @@ SMOKE_CONFIG = Path(__file__).resolve().parents[1] / "experiments" / "sweeps" / 
 
 #: Candidates per object in the scaling benchmark: enough work (~10 s on one core) that the pool's
 #: start-up (~1 s of spawning and imports per worker) does not dominate.
-BENCH_SCALING_CANDIDATES = 72
+BENCH_SCALING_CANDIDATES = 216  # ~30 s on one worker: pool start-up (~1 s a worker) is then a small part
 
 
 def bench_sweep_scaling(config_path=SMOKE_CONFIG, workers: Sequence[int] = (1, 2),
