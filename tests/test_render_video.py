@@ -156,8 +156,8 @@ def test_cli_bad_input(capsys, tmp_path):
     assert code == 2 and "no such file" in err
     code, _, err = _cli(capsys, "demo", "--reduced-fov", 80)
     assert code == 2 and "reduced_fov_deg" in err and "80" in err
-    code, _, err = _cli(capsys, "shoot")
-    assert code == 2 and "not supported yet" in err
+    code, _, err = _cli(capsys, "shoot", "--shots", 0)
+    assert code == 2 and "shots" in err and "0" in err
     code, _, err = _cli(capsys, "demo", "--parallel-eyes")
     assert code == 2 and "--stereo" in err
     code, _, err = _cli(capsys, "demo", "--every", 0)

@@ -15,7 +15,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, help="render every K-th tracking frame (default: ~30 video fps of sim time)")
     p.add_argument("--width", type=int, default=640, help="pixels per eye at the full FOV (default 640)")
     p.add_argument("--height", type=int, default=480, help="pixels per eye at the full FOV (default 480)")
-    p.add_argument("--fov", type=float, default=40.0, help="full vertical field of view, degrees (default 40)")
+    p.add_argument("--fov", type=float, help="full vertical field of view, degrees (default 40; shoot 30)")
     p.add_argument("--reduced-fov", type=float, help="render only this vertical FOV (degrees): fewer pixels at "
                    "the same pixel density, the seed's speed lever")
     p.add_argument("--keep-size", action="store_true", help="with --reduced-fov keep width×height (magnify instead of crop)")
@@ -26,7 +26,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    "process (a replica of the run; up to 2× faster with two idle cores)")
     p.add_argument("--no-ghost", action="store_true", help="do not draw the tracked (ghost) hand")
     p.add_argument("--no-overlays", action="store_true", help="no ghost hand, contacts or text")
-    p.add_argument("--max-frames", type=int, help="stop after this many tracking frames")
+    p.add_argument("--max-frames", type=int, help="stop after this many tracking frames (shoot, grasps: written "
+                   "pictures)")
     p.add_argument("--window", action="store_true", help="play it in an interactive PyBullet window instead "
                    "(keys: space pause, n step, g ghost hand, q quit); needs a display")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
@@ -48,10 +49,33 @@ def register(sub) -> None:
     r.add_argument("file", help="recording (LeapJS .json/.json.lz or vgrasp's own format)")
     r.add_argument("--hand", choices=("right", "left"), help="only this hand (default: every hand)")
     _common(r)
-    for name, what in (("grasps", "grasp candidates on an object"), ("shoot", "shooting trials")):
-        x = s.add_parser(name, help=f"{what} (not renderable yet: no per-frame hook in that pipeline)")
-        x.add_argument("rest", nargs=argparse.REMAINDER)
-        x.add_argument("--json", action="store_true")
+    g = s.add_parser("grasps", help="grasp candidates of an object in the physics ground truth: the hand closing, "
+                     "the support removed, the shakes, with contact normals",
+                     description="Generate grasp candidates of OBJECT (as `vgrasp grasps`) and run the chosen ones "
+                     "through the physics ground truth (close on the support, support removed, hold, shake x/y/z), "
+                     "rendering every K-th physics step (default: real time at 30 fps) with contact points and "
+                     "normals, the object's slip in the palm frame and the phase. The outcomes are the unrendered "
+                     "ones'.")
+    g.add_argument("object", metavar="OBJECT", help="object name or path (as `vgrasp grasps`)")
+    g.add_argument("--candidates", type=int, nargs="+", default=[0], metavar="I",
+                   help="candidate indices to run, one after another (default 0)")
+    g.add_argument("--seed", type=int, default=0, help="candidate RNG seed (default 0, as `vgrasp grasps`)")
+    g.add_argument("--hand", choices=("right", "left"), default="right", help="hand model (default right)")
+    g.add_argument("--physics-friction", type=float, metavar="MU", help="μ in physics (default: the material's μ)")
+    _common(g)
+    h = s.add_parser("shoot", help="a shooting trial: the arm world from behind the arm, the grasp in the hand world",
+                     description="Run one subject × mode of the shooting trial (as `vgrasp shoot`) and render it: "
+                     "the arm world from behind the Baxter arm looking at the target (aim line, hits, time), with "
+                     "a detail panel (mono: beside it; stereo: an inset) showing the hand world with the engine's "
+                     "overlays during the gesture grasp, then a to-scale close-up of the target face. The shot "
+                     "records are the unrendered trial's.")
+    h.add_argument("config", nargs="?", help="shooting config TOML (default: the built-in seed 001 protocol)")
+    h.add_argument("--mode", choices=("gesture", "handle"), default="gesture", help="default gesture")
+    h.add_argument("--shots", type=int, default=3, help="operations (default 3)")
+    h.add_argument("--seed", type=int, help="protocol seed (default: the config's, 1)")
+    h.add_argument("--subject", type=int, default=0, help="simulated subject number (default 0)")
+    h.add_argument("--grasp", choices=("engine", "none"), help="gesture mode: 'none' starts with the gun held")
+    _common(h)
     f = s.add_parser("fov-curve", help="measure stereo/mono fps against FOV and resolution; plot a PNG")
     f.add_argument("--out", default="fps_vs_fov.png", help="PNG of the curve (default fps_vs_fov.png)")
     f.add_argument("--seconds", type=float, default=0.5, help="seconds per measured point (default 0.5)")
@@ -62,8 +86,13 @@ def register(sub) -> None:
 def _config(args):
     from ..render.stereo import StereoConfig
 
+    fov = args.fov
+    if fov is None:
+        from ..render.shoot import ARM_FOV_DEG
+
+        fov = ARM_FOV_DEG if args.source == "shoot" else 40.0
     try:
-        return StereoConfig(ipd_m=args.ipd_mm / 1000.0, width=args.width, height=args.height, fov_deg=args.fov,
+        return StereoConfig(ipd_m=args.ipd_mm / 1000.0, width=args.width, height=args.height, fov_deg=fov,
                             reduced_fov_deg=args.reduced_fov, keep_pixel_density=not args.keep_size,
                             renderer=args.renderer)
     except ValueError as exc:
@@ -91,9 +120,6 @@ def _make_run(args):
 
 
 def run(args) -> int:
-    if args.source in ("grasps", "shoot"):
-        raise InputError(f"vgrasp render {args.source}: not supported yet (its pipeline has no per-frame hook); "
-                         f"use `vgrasp render demo` or `vgrasp render replay FILE`")
     if args.source == "fov-curve":
         return _fov_curve(args)
     cfg = _config(args)
@@ -101,6 +127,8 @@ def run(args) -> int:
         raise InputError(f"--every must be ≥ 1, got {args.every}")
     if args.max_frames is not None and args.max_frames < 1:
         raise InputError(f"--max-frames must be ≥ 1, got {args.max_frames}")
+    if args.source in ("grasps", "shoot"):
+        return _render_source(args, cfg)
     make_run = _make_run(args)
     if args.window:
         from ..render.window import run_window
@@ -151,6 +179,102 @@ def _render(args, cfg, make_run) -> int:
     print(f"renderer {r['renderer']}: {r['render_fps']} pictures/s while rendering ({r['render_s']} s)")
     for e in r["events"]:
         print(f"  t={e['t']:9.3f} s  {e['event']:14s} {e['reason']}")
+    print(f"written: {r['out']}")
+    return 0
+
+
+def _shoot_config(args):
+    from dataclasses import replace
+
+    from ..tasks.shooting import ShootingConfig
+
+    if args.config and not Path(args.config).exists():
+        raise InputError(f"{args.config}: no such file")
+    try:
+        cfg = ShootingConfig.from_toml(args.config) if args.config else ShootingConfig()
+        over = {"subjects": max(cfg.subjects, args.subject + 1),
+                "shots": args.shots, "modes": (args.mode,)}
+        if args.seed is not None:
+            over["seed"] = args.seed
+        if args.grasp is not None:
+            over["grasp"] = args.grasp
+        return replace(cfg, **over)
+    except (ValueError, TypeError) as exc:
+        raise InputError(str(exc)) from None
+
+
+def _render_source(args, cfg) -> int:
+    """``vgrasp render shoot`` / ``vgrasp render grasps OBJECT``: their pipelines run unchanged, observed."""
+    from ..render.overlay import OverlayOptions
+    from ..render.video import open_sink
+
+    if args.window:
+        raise InputError(f"--window is not available for `vgrasp render {args.source}`; render to a file")
+    if args.parallel_eyes:
+        raise InputError(f"--parallel-eyes is not available for `vgrasp render {args.source}`")
+    out = Path(args.out) if args.out else Path("vgrasp-render") / f"{args.source}{'-stereo' if args.stereo else ''}.mp4"
+    overlays = None if args.no_overlays else OverlayOptions(ghost=not args.no_ghost)
+    if args.source == "shoot":
+        from ..render.movie import default_every
+        from ..render.shoot import render_shoot
+
+        if args.subject < 0:
+            raise InputError(f"--subject must be ≥ 0, got {args.subject}")
+        scfg = _shoot_config(args)
+        every = args.every or default_every(scfg.rate_hz)
+        fps = scfg.rate_hz / every
+    else:
+        from ..render.grasps import default_every as grasp_every
+        from ..render.grasps import render_grasps
+        from ..validate.physics_truth import TruthProtocol
+
+        if args.physics_friction is not None and not args.physics_friction >= 0:
+            raise InputError(f"--physics-friction must be ≥ 0, got {args.physics_friction}")
+        if any(i < 0 for i in args.candidates):
+            raise InputError(f"--candidates must be ≥ 0, got {args.candidates}")
+        protocol = TruthProtocol()
+        every = args.every or grasp_every(protocol)
+        fps = 1.0 / (protocol.timestep_s * every)
+    try:
+        sink = open_sink(out, fps)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    unit = "operations" if args.source == "shoot" else "candidates"
+    with progress(f"render {args.source}", enabled=not args.json, unit=unit) as update, sink:
+        try:
+            if args.source == "shoot":
+                r = render_shoot(sink, scfg, subject=args.subject, mode=args.mode, every=every, stereo=args.stereo,
+                                 stereo_config=cfg, overlays=overlays, max_frames=args.max_frames, on_frame=update)
+            else:
+                r = render_grasps(sink, args.object, indices=args.candidates, seed=args.seed, hand=args.hand,
+                                  friction=args.physics_friction, every=every, stereo=args.stereo, config=cfg,
+                                  overlays=overlays is not None, max_frames=args.max_frames, on_candidate=update)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+    r = {"source": args.source, "out": str(out), "format": "video" if out.suffix.lower() in (".mp4", ".avi") else "png",
+         **r}
+    if args.json:
+        print_json(r)
+        return 0
+    print(f"vgrasp render {args.source}: {r['rendered']} {'stereo' if r['stereo'] else 'mono'} pictures "
+          f"({r['size'][0]}×{r['size'][1]}), every {r['every']} → {r['video_fps']} fps video" if r["size"] else
+          f"vgrasp render {args.source}: no pictures")
+    print(f"renderer {r['renderer']}: {r['render_fps']} pictures/s while rendering ({r['render_s']} s)")
+    if args.source == "shoot":
+        for s in r["shots"]:
+            print(f"  operation {s['index']}: ring {s['ring']:2d}  time {s['time_s']:6.2f} s  "
+                  f"grasp {'-' if s['grasp_s'] is None else format(s['grasp_s'], '.2f') + ' s'}")
+        if not r["complete"]:
+            print(f"  stopped after {r['rendered']} pictures (--max-frames)")
+    else:
+        for c in r["candidates"]:
+            if not c["found"]:
+                print(f"  candidate {c['index']}: none (no attempt touched the object)")
+                continue
+            t = c["truth"]
+            verdict = "stable" if t["stable"] else f"failed in {t['failed_phase']}" + (", dropped" if t["dropped"] else "")
+            print(f"  candidate {c['index']} ({c['source']}): {verdict}; fingers {', '.join(t['fingers']) or '-'}; "
+                  f"max slip {t['max_displacement_m'] * 1000:.1f} mm")
     print(f"written: {r['out']}")
     return 0
 

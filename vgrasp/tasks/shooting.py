@@ -507,6 +507,36 @@ class HandScene:
 
 
 # --- one subject × mode ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class TrialTick:
+    """What a per-tick observer of :func:`run_trial` sees (``on_tick(tick)``; for rendering, logging).
+
+    The observer must not change the worlds (it may read poses, contacts and render pictures: PyBullet's
+    camera and queries do not step or perturb physics), so a trial with an observer gives the same records
+    as one without.
+
+    index : operation number (1-based) within the subject × mode; mode : "gesture" | "handle";
+    t : simulated time since the operation's start signal (s); k : control tick number in the operation;
+    event : "tick" (after the tick's physics step), "attach" (the engine just validated the grasp; the hand
+    world is still open, before the grip carries to the arm), "shot" (just fired, ``shot`` filled) or
+    "timeout" (the operation ended without a shot); arm : the :class:`ArmScene`; hand : the
+    :class:`HandScene` while the gesture grasp phase runs, else None; frame : the tracking frame of the tick
+    (gesture mode, else None); held : the arm carries the gun; shot : the operation's record
+    (:func:`run_trial`'s shot record without subject/mode/index) on "shot" / "timeout".
+    """
+
+    index: int
+    mode: str
+    t: float
+    k: int
+    event: str
+    arm: ArmScene
+    hand: HandScene | None = None
+    frame: object = None
+    held: bool = False
+    shot: dict | None = None
+
+
 def start_offsets(config: ShootingConfig, subject: int) -> np.ndarray:
     """(shots, 2) start aim offsets (m, target u/v) of a subject — the same in both modes (common random
     numbers), from (seed, subject) only."""
@@ -522,10 +552,14 @@ def trial_rng(config: ShootingConfig, subject: int, mode: str) -> np.random.Gene
 
 
 def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = True, subject_params=None,
-              trace: list | None = None) -> dict:
+              trace: list | None = None, on_tick=None) -> dict:
     """All operations of one subject in one mode. Returns ``{"subject", "mode", "shots": [record...],
     "sim_time_s", "wall_s", "subject_params"}``; a record is ``{subject, mode, index, time_s, ring,
-    hit_x, hit_y, on_board, grasp_s, corrections, offset_m}`` (hit point in the target plane, m)."""
+    hit_x, hit_y, on_board, grasp_s, corrections, offset_m}`` (hit point in the target plane, m).
+
+    ``on_tick`` : optional callable ``on_tick(TrialTick)``, called after every control tick and at each
+    attach / shot / timeout (see :class:`TrialTick`); it must not change the worlds. Without it (the
+    default) nothing else changes."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
     t_wall = time.perf_counter()
@@ -539,7 +573,7 @@ def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = 
         if mode == "handle":
             op = HandleOperator(params, rng, config.gamepad, rate_hz=config.rate_hz, noisy=noisy)
             for i in range(config.shots):
-                rec = _handle_operation(config, arm, op, offsets[i])
+                rec = _handle_operation(config, arm, op, offsets[i], _tick_hook(on_tick, i + 1, mode))
                 shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
                 sim_time += rec["time_s"]
         else:
@@ -549,13 +583,21 @@ def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = 
             op = GestureOperator(params, model, rng, rate_hz=config.rate_hz, noise=config.tracking_noise,
                                  noisy=noisy)
             for i in range(config.shots):
-                rec = _gesture_operation(config, arm, op, model, offsets[i], trace)
+                rec = _gesture_operation(config, arm, op, model, offsets[i], trace, _tick_hook(on_tick, i + 1, mode))
                 shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
                 sim_time += rec["time_s"]
     finally:
         arm.close()
     return {"subject": subject, "mode": mode, "shots": shots, "sim_time_s": sim_time,
             "wall_s": time.perf_counter() - t_wall, "subject_params": params.to_dict()}
+
+
+def _tick_hook(on_tick, index: int, mode: str):
+    """``on_tick`` bound to one operation: ``hook(t, k, event, arm, hand, frame, held, shot)``; None without one."""
+    if on_tick is None:
+        return None
+    return lambda t, k, event, arm, hand=None, frame=None, held=False, shot=None: on_tick(
+        TrialTick(index, mode, float(t), int(k), event, arm, hand, frame, bool(held), shot))
 
 
 def _substeps(sim: Sim, t_next: float) -> int:
@@ -583,7 +625,7 @@ def _fire(arm: ArmScene):
     return shot, (None if shot.point is None else arm.target.to_plane(shot.point))
 
 
-def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator, offset) -> dict:
+def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator, offset, hook=None) -> dict:
     palm2obj = nominal_palm2obj(arm.tool)
     arm.mount(palm2obj, offset)
     pad = Gamepad(config.gamepad)
@@ -603,18 +645,26 @@ def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator,
         if fire:
             shot = _fire(arm)
             pulses = sum(1 for _, s in op.log if s == "push")
-            return _result(t, shot, None, pulses, offset)
+            rec = _result(t, shot, None, pulses, offset)
+            if hook is not None:
+                hook(t, k, "shot", arm, held=True, shot=rec)
+            return rec
         T = T.copy()
         T[:3, 3] += (vel[0] * u + vel[1] * v) * dt
         arm.track(T)
         k += 1
         arm.sim.step(_substeps(arm.sim, t0 + k * dt))
+        if hook is not None:
+            hook(k * dt, k, "tick", arm, held=True)
         if k * dt > config.max_operation_s:
-            return _result(k * dt, None, None, 0, offset)
+            rec = _result(k * dt, None, None, 0, offset)
+            if hook is not None:
+                hook(k * dt, k, "timeout", arm, held=True, shot=rec)
+            return rec
 
 
 def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperator, model, offset,
-                       trace: list | None = None) -> dict:
+                       trace: list | None = None, hook=None) -> dict:
     from ..leap.frame import Frame
 
     dt = 1.0 / config.rate_hz
@@ -645,6 +695,7 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
             if held:
                 seen.push(t, arm.aim_error())
             hf = op.tick(t, seen.at(t) if held else None, held)
+            frame = None
             if not held:
                 frame = Frame(timestamp=t, frame_id=k, hands=(hf,))
                 if hand is None or hand.step(frame):
@@ -653,6 +704,8 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
                     if hand is not None:
                         attach = next(e for e in hand.events if e.kind == "attach")
                         grasp_info = {"palm2obj": p2o, "explain": attach.explain}
+                        if hook is not None:
+                            hook(t, k, "attach", arm, hand, frame, False)
                         # the hand world is not needed while aiming: the grasp is held by the engine's
                         # constraint and the arm carries the gun (see docs/shooting.md, "Speed")
                         hand.close()
@@ -679,13 +732,21 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
                 moves = sum(1 for _, s in op.log if s == "move")
                 if trace is not None and trace and trace[-1]["log"] is op.log:
                     trace[-1]["aim_at_shot"] = arm.aim_error()
+                rec = _result(t, shot, grasp_s, moves, offset)
+                if hook is not None:
+                    hook(t, k, "shot", arm, hand, frame, held, rec)
                 arm.flange2obj = None
-                return _result(t, shot, grasp_s, moves, offset)
+                return rec
             k += 1
             arm.sim.step(_substeps(arm.sim, t0 + k * dt))
+            if hook is not None:
+                hook(k * dt, k, "tick", arm, hand, frame, held)
             if k * dt > config.max_operation_s:
+                rec = _result(k * dt, None, grasp_s, 0, offset)
+                if hook is not None:
+                    hook(k * dt, k, "timeout", arm, hand, frame, held, rec)
                 arm.flange2obj = None
-                return _result(k * dt, None, grasp_s, 0, offset)
+                return rec
     finally:
         if hand is not None:
             hand.close()
@@ -780,5 +841,5 @@ def bench_shoot(shots: int = 10, seed: int = 1) -> dict:
     return out
 
 
-__all__ = ["ShootingConfig", "ArmScene", "HandScene", "TriggerDetector", "run_trial", "start_offsets",
+__all__ = ["ShootingConfig", "ArmScene", "HandScene", "TriggerDetector", "TrialTick", "run_trial", "start_offsets",
            "trial_rng", "nominal_palm2obj", "grasp_palm_pose", "bench_shoot", "run_trial_task", "demo_chain", "MODES"]
