@@ -78,6 +78,29 @@ def vec3(value, what: str) -> list:
     return floats(value, (3,), what)
 
 
+def _plain_triples(rows) -> bool:
+    """True when every row is a list of three finite JSON numbers (floats or non-bool ints of sane
+    size) — the common case, checked in one pass instead of a :func:`vec3` call per row."""
+    try:
+        for r in rows:
+            if type(r) is not list or len(r) != 3:
+                return False
+            x, y, z = r
+            tx, ty, tz = type(x), type(y), type(z)
+            if (tx is not float and tx is not int) or (ty is not float and ty is not int) or \
+                    (tz is not float and tz is not int):
+                return False  # bools, strings, None, containers
+            if not math.isfinite(x + y + z) or abs(x) > _INT_LIMIT or abs(y) > _INT_LIMIT or abs(z) > _INT_LIMIT:
+                return False
+    except OverflowError:  # an integer beyond float range
+        return False
+    return True
+
+
+#: Integers beyond this magnitude take the slow path (where they are refused as beyond float range).
+_INT_LIMIT = 1e300
+
+
 def floats(value, shape: tuple[int, ...], what: str) -> list:
     """Check a nested list of numbers of exactly ``shape``; returns it as nested lists of floats."""
     if not shape:
@@ -131,13 +154,16 @@ def parse_hand(hand, pointables: list) -> HandFrame:
         p = by_type[t]
         chain = []
         for key in _JOINT_KEYS:
-            if key not in p:
+            v = p.get(key)
+            if v is None:
                 raise FrameError("malformed", f"finger {t} lacks {key!r}")
-            chain.append(vec3(p[key], key))
+            chain.append(v)
         tip_key = "btipPosition" if "btipPosition" in p else "tipPosition"
         if tip_key not in p:
             raise FrameError("malformed", f"finger {t} lacks 'tipPosition'")
-        chain.append(vec3(p[tip_key], tip_key))
+        chain.append(p[tip_key])
+        if not _plain_triples(chain):  # the slow path names the value that is wrong
+            chain = [vec3(v, k) for v, k in zip(chain, (*_JOINT_KEYS, tip_key))]
         joints.append(chain)
         c = p.get("carpPosition")
         carp.append(None if c is None else vec3(c, "carpPosition"))
