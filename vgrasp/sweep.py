@@ -18,7 +18,6 @@ import csv
 import json
 import math
 import time
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -26,12 +25,20 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .config import PAIRINGS, GraspConfig
+from .configio import load
 from .contacts import FingerContacts
-from .errors import InputError
 from .geometry.candidates import CandidateConfig
 from .geometry.fcl_contacts import finger_contacts_from_dict
 from .rules import CandidateBatch, SettingsGrid, evaluate_settings
-from .runner import RunStore, Task, batch_size_for, batch_tasks, run_tasks, unbatch, worker_resource
+from .runner import (
+    RunStore,
+    Task,
+    batch_size_for,
+    batch_tasks,
+    run_tasks,
+    unbatch,
+    worker_resource,
+)
 from .runner.store import manifest_hash
 from .units import GRAVITY
 from .validate.metrics import agreement, best_setting
@@ -219,18 +226,7 @@ def sweep_config_from_dict(data: dict) -> SweepConfig:
 
 def load_sweep_config(path) -> SweepConfig:
     """Read a sweep TOML file; ``InputError`` naming the file for unreadable TOML or invalid values."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as e:
-        raise InputError(f"{p}: cannot read sweep config ({e.strerror or e})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{p}: not valid TOML ({e})") from None
-    try:
-        return sweep_config_from_dict(data)
-    except ValueError as e:
-        raise InputError(f"{p}: {e}") from None
+    return load(path, sweep_config_from_dict, what="sweep config")
 
 
 # -- tasks ----------------------------------------------------------------------------------------------

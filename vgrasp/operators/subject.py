@@ -7,12 +7,11 @@ seed of (run seed, subject index) only, never from the mode.
 """
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
+from ..configio import load
 from .motor import LogNormal, Normal, dist_from
 
 
@@ -97,9 +96,7 @@ class Population:
 
     @classmethod
     def from_toml(cls, path) -> "Population":
-        with open(Path(path), "rb") as fh:
-            data = tomllib.load(fh)
-        return cls.from_dict(data.get("population", data))
+        return load(path, cls.from_dict, section="population", what="population config")
 
     def sample(self, rng: np.random.Generator) -> "Subject":
         """One subject: every parameter drawn once, in field order (deterministic for a seed)."""

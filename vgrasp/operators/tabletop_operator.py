@@ -27,7 +27,6 @@ the hand changes shape (for the recognition-rate matrix).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from functools import lru_cache
 from pathlib import Path
@@ -36,6 +35,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation, Slerp
 
+from ..configio import load
 from ..gestures.poses import GESTURES
 from ..hand.model import HandModel
 from ..leap.frame import Frame, HandFrame
@@ -201,9 +201,7 @@ class OperatorNoise:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> OperatorNoise:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        return cls.from_dict(data, str(path))
+        return load(path, cls.from_dict, what="operator noise config")
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "noise") -> OperatorNoise:

@@ -21,15 +21,14 @@ from __future__ import annotations
 import math
 import os
 import time
-import tomllib
 import weakref
 from dataclasses import asdict, dataclass, fields, replace
 from glob import glob
-from pathlib import Path
 
 import numpy as np
 import pybullet
 
+from ..configio import load
 from .snapshot import Camera
 
 #: Default interpupillary distance (m): the adult mean, 63 mm (Dodgson 2004, "Variation and
@@ -108,8 +107,7 @@ class StereoConfig:
     @classmethod
     def from_toml(cls, path) -> StereoConfig:
         """Read a flat TOML table (keys = field names), optionally under ``[stereo]``."""
-        data = tomllib.loads(Path(path).read_text())
-        return cls.from_dict(data.get("stereo", data))
+        return load(path, cls.from_dict, section="stereo", what="stereo config")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -28,14 +28,14 @@ close, measured in physics), success (the shaker rests on the tray), failure cau
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pybullet
 
+from ..configio import known_keys, load
 from ..gestures.actions import (
     Action,
     RecognitionConfig,
@@ -184,13 +184,7 @@ class TabletopConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> TabletopConfig:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown TabletopConfig keys {sorted(unknown)} in {path}")
-        return cls(**data)
+        return load(path, lambda d: cls(**known_keys(cls, d)), what="tabletop config")
 
     # derived positions ------------------------------------------------------------------------------
     def shaker_center(self) -> np.ndarray:
