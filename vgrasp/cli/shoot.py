@@ -24,6 +24,18 @@ def register(subparsers) -> None:
     p.add_argument("--grasp", choices=("engine", "none"), default=None,
                    help="gesture mode: 'engine' = the grasp engine must attach the gun first (the protocol); "
                         "'none' = start with the gun in the nominal grip (aim only)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--input", metavar="FILE", default=None,
+                     help="gesture mode driven by a recorded hand (any LeapJS / own-format recording, replayed "
+                          "in time and looped; one subject). With --grasp none the gun starts in hand, with "
+                          "--grasp engine (default) the recorded hand must close on it and the engine decide")
+    src.add_argument("--live", metavar="URL", nargs="?", const="ws://127.0.0.1:6437/v6.json", default=None,
+                     help="gesture mode driven by the live Leap service (WebSocket v6, default "
+                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; always a fresh run in --out")
+    p.add_argument("--hand", choices=("right", "left"), default=None,
+                   help="with --input/--live: the hand to follow (default: the stream's first hand)")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="with --live: give up (exit 2) when no frame arrives for S seconds (default 10)")
     p.add_argument("--workers", type=int, default=None, help="local processes (0 = in-process)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument("--out", default="shoot-out", help="output folder (default ./shoot-out)")
@@ -48,13 +60,52 @@ def _config(args):
         raise InputError(str(exc)) from None
 
 
+def _hand_input(args, cfg):
+    """The ``--input`` / ``--live`` source and the config it runs with (one subject, gesture mode)."""
+    from ..tasks.shooting_input import HandInput
+
+    if args.mode not in (None, "gesture"):
+        raise InputError(f"--input/--live drive the gesture mode only, got --mode {args.mode}")
+    if args.subjects not in (None, 1):
+        raise InputError(f"--input/--live drive one subject (the recorded or live hand), got --subjects {args.subjects}")
+    if args.live is not None and not args.connect_timeout > 0:
+        raise InputError(f"--connect-timeout must be > 0 s, got {args.connect_timeout}")
+    kind, source = ("live", args.live) if args.live is not None else ("recording", args.input)
+    try:
+        spec = HandInput(kind, source, args.hand, connect_timeout_s=args.connect_timeout)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    return spec, replace(cfg, subjects=1, modes=("gesture",))
+
+
+def _run_input(args, cfg, spec, out: Path):
+    """One task in-process (a live stream cannot be shared or resumed): stored like the runner's."""
+    from ..runner import RunStore
+    from ..tasks.shooting_input import run_input_trial
+
+    key = f"gesture/{spec.kind}"
+    manifest = {**cfg.to_dict(), "input": spec.to_dict()}
+    with RunStore.open(out, manifest, command=sys.argv, fresh=args.fresh or spec.kind == "live") as store:
+        store.register([key])
+        if key in store.done_keys():
+            return store.results()
+        t0 = time.time()
+        result = run_input_trial(cfg, spec)
+        store.put(key, result, started_at=t0)
+        return store.results()
+
+
 def run(args) -> int:
     from ..runner import RunStore, Task, make_executor, progress_bar, run_tasks
-    from ..tasks.shooting_report import summarise, write_outputs
     from ..tasks.shooting import run_trial_task
 
     cfg = _config(args)
     out = Path(args.out)
+    if args.input is not None or args.live is not None:
+        spec, cfg = _hand_input(args, cfg)
+        t0 = time.perf_counter()
+        results = _run_input(args, cfg, spec, out)
+        return _report(args, out, results, time.perf_counter() - t0)
     tasks = [Task(f"{mode}/{s:03d}", run_trial_task, (cfg.to_dict(), s, mode))
              for mode in cfg.modes for s in range(cfg.subjects)]
     t0 = time.perf_counter()
@@ -63,18 +114,34 @@ def run(args) -> int:
             progress_bar("shoot", enabled=not args.json) as update:
         run_tasks(store, tasks, executor, progress=update)
         results = store.results()
-    wall = time.perf_counter() - t0
+    return _report(args, out, results, time.perf_counter() - t0)
+
+
+def _report(args, out: Path, results, wall: float) -> int:
+    from ..tasks.shooting_report import summarise, write_outputs
+
     summary = summarise(results)
     write_outputs(out, results, summary)
     sim = sum(r["sim_time_s"] for r in results)
     trial_wall = sum(r["wall_s"] for r in results)
     rtf = sim / trial_wall if trial_wall > 0 else 0.0
+    inputs = [r["input"] for r in results if "input" in r]
     if args.json:
-        print_json({"out": str(out), "modes": summary["modes"], "realtime_factor": rtf,
-                    "wall_s": wall})
+        doc = {"out": str(out), "modes": summary["modes"], "realtime_factor": rtf, "wall_s": wall}
+        if inputs:
+            doc["input"] = inputs[0]
+            doc["shots"] = [{k: s.get(k) for k in ("index", "time_s", "ring", "hit_x", "hit_y", "grasp_s", "fired")}
+                            for r in results for s in r["shots"]]
+        print_json(doc)
     else:
         for mode, m in summary["modes"].items():
             print(f"{mode:8s} shots {m['shots']:4d}  mean time {m['mean_time_s']:6.2f} s  "
                   f"mean ring {m['mean_ring']:5.2f}")
+        for info in inputs:
+            ops = [s for r in results for s in r["shots"]]
+            grasped = sum(s["grasp_s"] is not None for s in ops)
+            fired = sum(bool(s.get("fired")) for s in ops)
+            print(f"input {info['kind']} {info['source']} ({info['side']} hand): gun held in {grasped}/{len(ops)} "
+                  f"operations, fired in {fired}/{len(ops)} (no shot = ring 0 at max_operation_s)")
         print(f"outputs in {out}  (realtime factor {rtf:.1f}x)")
     return 0

@@ -261,14 +261,18 @@ class TriggerDetector:
     """The trigger gesture from a frame's joint angles: the index finger's flexion sum (retargeted with the
     hand model) rising through ``fire_rad`` after having been below ``rearm_rad`` (hysteresis)."""
 
-    def __init__(self, model, fire_rad: float = TRIGGER_FIRE_RAD, rearm_rad: float = TRIGGER_REARM_RAD):
+    def __init__(self, model, fire_rad: float = TRIGGER_FIRE_RAD, rearm_rad: float = TRIGGER_REARM_RAD, *,
+                 model_for=None):
+        """``model_for`` : optional callable ``HandFrame -> HandModel`` (e.g. the calibrated model of the
+        frame's hand id, :mod:`vgrasp.tasks.shooting_input`); without it every frame uses ``model``."""
         if not rearm_rad < fire_rad:
             raise ValueError(f"rearm_rad must be below fire_rad, got {rearm_rad} >= {fire_rad}")
         self.model, self.fire_rad, self.rearm_rad = model, fire_rad, rearm_rad
+        self.model_for = model_for
         self.armed = False
 
     def curl(self, hand) -> float:
-        q = self.model.retarget(hand)
+        q = (self.model if self.model_for is None else self.model_for(hand)).retarget(hand)
         return float(q[1, 1] + q[1, 2] + q[1, 3])
 
     def update(self, hand) -> bool:
@@ -452,7 +456,9 @@ class HandScene:
     (:func:`grasp_palm_pose`); whether the hand really holds it is the engine's decision.
     """
 
-    def __init__(self, config: ShootingConfig, model):
+    def __init__(self, config: ShootingConfig, model, *, model_for=None):
+        """``model`` : the hand model (its side is the tracked side); ``model_for`` : optional callable
+        ``HandFrame -> HandModel`` choosing the model per frame (e.g. per calibrated hand id)."""
         from ..config import GraspConfig
         from ..engine import GraspEngine
         from ..objects import ObjectGeometry, load_object, resolve_object
@@ -480,7 +486,7 @@ class HandScene:
             x = cx + side * (half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M / 2)
             self.sim.add_box([RAIL_WIDTH_M / 2, half_y, RAIL_HEIGHT_M / 2], [x, cy, bottom + RAIL_HEIGHT_M / 2])
         self.sim.step(RACK_SETTLE_STEPS)
-        self.tracker = HandTracker(self.sim, lambda h: model, sides=(model.side,))
+        self.tracker = HandTracker(self.sim, model_for or (lambda h: model), sides=(model.side,))
         gcfg = GraspConfig(**config.engine) if config.engine else GraspConfig()
         self.engine = GraspEngine(self.tracker, gcfg)
         m = spec.material
@@ -663,13 +669,18 @@ def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator,
             return rec
 
 
-def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperator, model, offset,
-                       trace: list | None = None, hook=None) -> dict:
+def _gesture_operation(config: ShootingConfig, arm: ArmScene, op, model, offset,
+                       trace: list | None = None, hook=None, model_for=None) -> dict:
+    """One gesture operation. ``op`` is the hand source: ``begin(scene, t0, holding=...)``, ``tick(t,
+    seen_error_uv, grasped) -> HandFrame | None`` (None: no hand in view this tick) and ``log`` (a list of
+    ``(t, state)``) — the simulated :class:`GestureOperator` or a recorded / live hand
+    (:mod:`vgrasp.tasks.shooting_input`). ``model_for`` : optional per-frame hand model (see
+    :class:`TriggerDetector`)."""
     from ..leap.frame import Frame
 
     dt = 1.0 / config.rate_hz
     engine_grasp = config.grasp == "engine"
-    hand = HandScene(config, model) if engine_grasp else None
+    hand = HandScene(config, model, model_for=model_for) if engine_grasp else None
     try:
         palm2obj_nominal = nominal_palm2obj(arm.tool)
         grasp_p, grasp_R = grasp_palm_pose()
@@ -682,7 +693,7 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
                              grasp_p, grasp_R, aim_to_hand, config.perception_floor_m,
                              approach=np.array([0.0, 0.0, APPROACH_M]))
         op.begin(scene, 0.0, holding=not engine_grasp)
-        trig = TriggerDetector(model)
+        trig = TriggerDetector(model, model_for=model_for)
         seen = _Seen(config.visual_delay_s)
         delay = _Delay(config.gesture_latency_s)
         held = False
@@ -697,8 +708,9 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
             hf = op.tick(t, seen.at(t) if held else None, held)
             frame = None
             if not held:
-                frame = Frame(timestamp=t, frame_id=k, hands=(hf,))
-                if hand is None or hand.step(frame):
+                frame = Frame(timestamp=t, frame_id=k, hands=() if hf is None else (hf,))
+                attached = hand.step(frame) if hand is not None else hf is not None
+                if attached and hf is not None:
                     # attached: the gun's pose relative to the palm carries over to the arm's flange
                     p2o = hand.palm2obj() if hand is not None else palm2obj_nominal
                     if hand is not None:
@@ -720,8 +732,8 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op: GestureOperato
                     if trace is not None:
                         trace.append({"t": t, "grasp": grasp_info, "flange2obj_measured": arm.flange2obj_measured(),
                                       "flange2obj": arm.flange2obj.copy(), "log": op.log})
-            fired = trig.update(hf)
-            if held:
+            fired = hf is not None and trig.update(hf)
+            if held and hf is not None:
                 res = mapper.update(hf.palm_position, hf.palm2world)
                 delay.push(t, res.target, fired)
             T, fire = delay.pop(t)
