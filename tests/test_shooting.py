@@ -1,6 +1,8 @@
 """Shooting task: the engine-validated grasp, perfect aim, determinism, the CLI and its outputs."""
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vgrasp.tasks.shooting import ArmScene, ShootingConfig, nominal_palm2obj, run_trial
 
@@ -97,3 +99,146 @@ def test_bad_config_is_an_input_error(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("shots = 0\n")
     assert main(["shoot", str(bad), "--out", str(tmp_path / "x")]) == 2
+
+
+def _gesture_setup(cfg, subject=0):
+    from vgrasp.hand import default_hand
+    from vgrasp.operators.human import GestureOperator
+    from vgrasp.tasks.shooting import start_offsets, trial_rng
+
+    model = default_hand(cfg.hand_side)
+    params = cfg.population.sample(np.random.default_rng(subject + 100))
+    op = GestureOperator(params, model, trial_rng(cfg, subject, "gesture"), rate_hz=cfg.rate_hz,
+                         noise=cfg.tracking_noise)
+    return model, op, start_offsets(cfg, subject)
+
+
+def test_reused_hand_world_gives_the_same_operation_as_a_fresh_one():
+    """One hand world per trial: after an operation grasped (and moved) its gun, reset() restores the
+    settled world, so the next operation's record equals the same operation in a fresh world."""
+    from vgrasp.tasks.shooting import HandScene, _gesture_operation
+
+    cfg = ShootingConfig(subjects=1, shots=1, seed=6, max_operation_s=20.0)
+    model, op, off = _gesture_setup(cfg)
+    arm = ArmScene(cfg)
+    try:
+        fresh = _gesture_operation(cfg, arm, op, model, off[0])
+    finally:
+        arm.close()
+    world = HandScene(cfg, model)
+    arms = [ArmScene(cfg), ArmScene(cfg)]
+    try:
+        pose0 = world.gun.pose()
+        m2, other, off2 = _gesture_setup(cfg, subject=3)  # another operator dirties the world first
+        _gesture_operation(cfg, arms[0], other, m2, off2[0], hand_world=world)
+        assert world.engine.held(world.side) == world.gun.body_id  # it held (and moved) the gun
+        m3, same, _ = _gesture_setup(cfg)
+        reused = _gesture_operation(cfg, arms[1], same, m3, off[0], hand_world=world)
+        world.reset()
+        c = world.sim.client
+        assert c.getNumConstraints() == 0 and not world.tracker.bodies
+        assert all(np.array_equal(a, b) for a, b in zip(world.gun.pose(), pose0))
+    finally:
+        world.close()
+        for a in arms:
+            a.close()
+    assert reused == fresh
+
+
+def test_hand_world_steps_physics_only_near_the_gun():
+    """Far from the gun the hand body follows the frames without physics steps; physics starts in the first
+    frame within NEAR_GUN_M of the gun or cradle — before any contact — and stays on."""
+    from vgrasp.leap.frame import Frame
+    from vgrasp.operators.human import GestureScene
+    from vgrasp.tasks.shooting import (
+        APPROACH_M,
+        HAND_REST_POSITION,
+        HAND_REST_ROTATION,
+        NEAR_GUN_M,
+        HandScene,
+        grasp_palm_pose,
+    )
+
+    cfg = ShootingConfig(subjects=1, shots=1, seed=6)
+    model, op, _ = _gesture_setup(cfg)
+    gp, gR = grasp_palm_pose()
+    op.begin(GestureScene(HAND_REST_POSITION, HAND_REST_ROTATION, gp, gR, np.zeros((3, 2)), 0.0,
+                          approach=np.array([0.0, 0.0, APPROACH_M])), 0.0)
+    world = HandScene(cfg, model)
+    try:
+        c = world.sim.client
+        steps0 = world.sim.steps
+        switched, held, ever_held = None, False, False
+        for k in range(int(3.0 * cfg.rate_hz)):
+            t = k / cfg.rate_hz
+            hf = op.tick(t, None, held)
+            was = world.physics
+            held = world.step(Frame(timestamp=t, frame_id=k, hands=(hf,)))
+            ever_held = ever_held or held
+            body = world.tracker.bodies[world.side]
+            if not world.physics:
+                assert world.sim.steps == steps0  # far: teleported, not stepped
+                p, _ = body.palm_pose()
+                assert np.allclose(p, hf.palm_position)
+            elif not was:
+                switched = k
+                assert world.physics_from_s == t
+                near = [d[8] for o in world._near_bodies for d in c.getClosestPoints(body.body, o, NEAR_GUN_M)]
+                assert near and min(near) > 0.0  # within the margin, not touching yet
+            if switched is not None and k > switched:
+                assert world.physics and world.sim.steps > steps0
+        assert switched is not None and switched > 10  # the hand started far (react, reach) ...
+        assert ever_held  # ... and still grasped the gun
+    finally:
+        world.close()
+
+
+def test_mount_starts_the_gun_at_rest():
+    cfg = ShootingConfig(subjects=1, shots=1)
+    arm = ArmScene(cfg)
+    try:
+        arm.sim.step(240)  # the spare gun falls (it waits 5 m below the arm)
+        assert abs(arm.sim.client.getBaseVelocity(arm.gun.body_id)[0][2]) > 5.0
+        arm.mount(nominal_palm2obj(arm.tool), (0.05, -0.03))
+        v, w = arm.sim.client.getBaseVelocity(arm.gun.body_id)
+        assert np.allclose(v, 0.0) and np.allclose(w, 0.0)
+    finally:
+        arm.close()
+
+
+def test_fast_muzzle_ray_matches_the_object_pose():
+    from vgrasp.arm.pose import pose_matrix
+
+    cfg = ShootingConfig(subjects=1, shots=1)
+    arm = ArmScene(cfg)
+    try:
+        arm.mount(nominal_palm2obj(arm.tool), (0.07, 0.02))
+        arm.sim.step(30)
+        G = pose_matrix(*arm.gun.pose())
+        p, d = arm.muzzle_ray()
+        assert np.allclose(p, G[:3, :3] @ arm.muzzle_obj + G[:3, 3], atol=1e-7)
+        assert np.allclose(d, G[:3, :3] @ arm.barrel_obj, atol=1e-6)
+        assert np.allclose(arm.aim_error(), (0.07, 0.02), atol=5e-4)
+    finally:
+        arm.close()
+
+
+# the operator's per-frame fast paths (vgrasp/operators/motor.py) against their reference implementations
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-4.0, 4.0), min_size=3, max_size=3), st.sampled_from([1e-13, 1e-6, 1e-3, 1.0]))
+def test_rotvec_matrix_equals_scipy(v, scale):
+    from scipy.spatial.transform import Rotation
+
+    from vgrasp.operators.motor import rotvec_matrix
+
+    r = np.asarray(v) * scale
+    assert np.allclose(rotvec_matrix(r), Rotation.from_rotvec(r).as_matrix(), atol=1e-12)
+
+
+@given(st.floats(-2.0, 3.0))
+def test_min_jerk_scalar_equals_min_jerk(s):
+    from vgrasp.operators.motor import min_jerk, min_jerk_scalar
+
+    assert min_jerk_scalar(s) == pytest.approx(float(min_jerk(s)), abs=1e-15)

@@ -224,7 +224,7 @@ class DHChain:
         ``[z_i × (p − o_i); z_i]`` with p the flange (or tool) origin.
         """
         F = self.frames(q, tool)
-        return _jacobian_from_frames(F)
+        return jacobian_from_frames(F)
 
     # -- inverse kinematics ---------------------------------------------------------------------------
     def ik(self, target, q0=None, *, tool=None, config: "IKConfig | None" = None,
@@ -243,7 +243,7 @@ def _check_pose(name: str, T) -> np.ndarray:
     return T
 
 
-def _jacobian_from_frames(F: np.ndarray) -> np.ndarray:
+def jacobian_from_frames(F: np.ndarray) -> np.ndarray:
     z = F[..., :-1, :3, 2]  # (..., n, 3) joint axes
     o = F[..., :-1, :3, 3]  # (..., n, 3) joint origins
     p = F[..., -1:, :3, 3]  # (..., 1, 3) flange origin
@@ -368,7 +368,7 @@ def solve_ik(chain: DHChain, target, q0=None, *, tool=None, config: IKConfig | N
 
     def fk_jac(q):
         F = chain.frames(q)
-        return F[-1], _jacobian_from_frames(F)
+        return F[-1], jacobian_from_frames(F)
 
     return dls_ik(fk_jac, chain.lower, chain.upper, target, q0, tool=tool, config=config, rng=rng)
 

@@ -41,8 +41,16 @@ from scipy.spatial.transform import Rotation
 
 from ..hand.model import HandModel
 from ..leap.frame import HandFrame
-from .motor import (Tremor, believed_gain, ex_gaussian, min_jerk, practice_factor, primary_duration,
-                    submovement_endpoint_error)
+from .motor import (
+    Tremor,
+    believed_gain,
+    ex_gaussian,
+    min_jerk_scalar,
+    practice_factor,
+    primary_duration,
+    rotvec_matrix,
+    submovement_endpoint_error,
+)
 from .subject import Subject
 
 # --- hand postures (rad; per finger abd, flex1, flex2, flex3; thumb first), default hand's parametrisation
@@ -204,8 +212,10 @@ class GestureOperator:
         self.p_base = scene.rest_position.copy()  # palm position where the current submovement started
         self.disp = np.zeros(3)
         self.t_move0, self.T_move = t0, 1.0
-        self.R0 = Rotation.from_matrix(scene.rest_rotation)
-        self.R1 = self.R0
+        self.R0 = np.array(scene.rest_rotation, dtype=float)  # palm2world at the move's start (3×3)
+        self.R1 = self.R0  # ... and at its end (the same object: no turn)
+        self._rel = None  # rotation vector R0ᵀ·R1 of the turn (None: no turn)
+        self._fk_key = self._fk_palm = None  # the last finger angles and their palm-frame joints
         self.q_from = OPEN_POSTURE
         self.q_to = OPEN_POSTURE
         self.t_q0, self.T_q = t0, 1.0
@@ -214,7 +224,7 @@ class GestureOperator:
         self._prev_p = None
         if holding:
             self.p_base = scene.grasp_position.copy()
-            self.R0 = self.R1 = Rotation.from_matrix(scene.grasp_rotation)
+            self.R0 = self.R1 = np.array(scene.grasp_rotation, dtype=float)
             self.q_from = self.q_to = GRIP_POSTURE
             self._set_state("wait_grasp", t0, t0 + GRASP_TIMEOUT_S)
         else:
@@ -232,9 +242,11 @@ class GestureOperator:
         self.t_move0, self.T_move = t, T
         if rotation_to is not None:
             self.R0 = self._rotation_clean(t)
-            self.R1 = Rotation.from_matrix(rotation_to)
+            self.R1 = np.array(rotation_to, dtype=float)
+            self._rel = Rotation.from_matrix(self.R0.T @ self.R1).as_rotvec()
         else:
             self.R0 = self.R1 = self._rotation_clean(t)
+            self._rel = None
 
     def _start_fingers(self, t: float, q_to, T: float) -> None:
         self.q_from = self._fingers_clean(t)
@@ -256,17 +268,17 @@ class GestureOperator:
 
     # -- clean trajectories ------------------------------------------------------------------------------------
     def _phase(self, t: float, t0: float, T: float) -> float:
-        return float(min_jerk((t - t0) / T)) if T > 0 else 1.0
+        return min_jerk_scalar((t - t0) / T) if T > 0 else 1.0
 
     def _palm_clean(self, t: float) -> np.ndarray:
         return self.p_base + self.disp * self._phase(t, self.t_move0, self.T_move) + self.trigger_vec * self.trigger_s
 
-    def _rotation_clean(self, t: float) -> Rotation:
+    def _rotation_clean(self, t: float) -> np.ndarray:
+        """palm2world (3×3) at ``t``: the move's turn from R0 to R1 about a fixed axis, by its phase."""
         s = self._phase(t, self.t_move0, self.T_move)
-        if s >= 1.0 or self.R0 is self.R1:
+        if s >= 1.0 or self._rel is None:
             return self.R1 if s >= 1.0 else self.R0
-        rel = (self.R0.inv() * self.R1).as_rotvec()
-        return self.R0 * Rotation.from_rotvec(s * rel)
+        return self.R0 @ rotvec_matrix(s * self._rel)
 
     def _fingers_clean(self, t: float) -> np.ndarray:
         return self.q_from + (self.q_to - self.q_from) * self._phase(t, self.t_q0, self.T_q)
@@ -343,20 +355,23 @@ class GestureOperator:
             d = d + TRIGGER_DIRECTION_SD * self.rng.standard_normal(3)
             d /= np.linalg.norm(d)
             mag = s.trigger_disturbance_m * self._noise_factor() * max(0.0, 1 + TRIGGER_MAGNITUDE_CV * self.rng.standard_normal())
-            self.trigger_vec = self._rotation_clean(t).as_matrix() @ d * mag
+            self.trigger_vec = self._rotation_clean(t) @ d * mag
         self._set_state("trigger", t, t + T)
 
     def _frame(self, t: float) -> HandFrame:
         p = self._palm_clean(t)
-        R = self._rotation_clean(t).as_matrix()
+        R = self._rotation_clean(t)
         q = self._fingers_clean(t)
         vel = np.zeros(3) if self._prev_p is None else (p - self._prev_p) * self.rate_hz
         self._prev_p = p
         if self.noisy:
             nz = self.noise
             p = p + self.tremor.sample() + nz.palm_sd_m * self.rng.standard_normal(3)
-            R = Rotation.from_rotvec(nz.rotation_sd_rad * self.rng.standard_normal(3)).as_matrix() @ R
-        joints = self.model.fk_world(q, p, R)
+            R = rotvec_matrix(nz.rotation_sd_rad * self.rng.standard_normal(3)) @ R
+        key = q.tobytes()
+        if key != self._fk_key:  # the fingers moved: new palm-frame joints (fk_world = fk @ Rᵀ + p)
+            self._fk_key, self._fk_palm = key, self.model.fk(q)
+        joints = self._fk_palm @ R.T + p
         if self.noisy:
             joints = joints + self.noise.joint_sd_m * self.rng.standard_normal(joints.shape)
         return HandFrame(side=self.model.side, hand_id=self.hand_id, palm_position=p, palm_normal=R[:, 1],

@@ -122,6 +122,31 @@ def min_jerk(s):
     return s**3 * (10 - 15 * s + 6 * s * s)
 
 
+def min_jerk_scalar(s: float) -> float:
+    """:func:`min_jerk` of one number, in plain float arithmetic (the per-frame path: numpy's per-call
+    overhead on a scalar costs ~10× the arithmetic)."""
+    s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else float(s))
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+def rotvec_matrix(v) -> np.ndarray:
+    """Rotation matrix (3×3) of a rotation vector ``v`` (3,) rad (axis × angle; Rodrigues' formula) —
+    what ``scipy.spatial.transform.Rotation.from_rotvec(v).as_matrix()`` gives, without its per-call
+    overhead (it runs for every simulated frame)."""
+    x, y, z = (float(c) for c in v)
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-24:
+        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])
+    th = math.sqrt(th2)
+    a = math.sin(th) / th
+    b = (1.0 - math.cos(th)) / th2
+    return np.array([
+        [1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+        [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+        [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)],
+    ])
+
+
 def primary_duration(distance: float, tolerance: float, k_noise: float, spread_ratio: float,
                      t_min: float, t_max: float) -> float:
     """Duration (s) of a primary submovement (Meyer et al. 1988).
@@ -214,6 +239,7 @@ class Tremor:
 
 
 __all__ = [
-    "LogNormal", "Normal", "dist_from", "ex_gaussian", "min_jerk", "primary_duration",
+    "LogNormal", "Normal", "dist_from", "ex_gaussian", "min_jerk", "min_jerk_scalar", "rotvec_matrix",
+    "primary_duration",
     "submovement_endpoint_error", "practice_factor", "Tremor", "MIN_REACTION_S",
 ]

@@ -10,9 +10,11 @@ One operation (``operation index`` n of a subject in a mode), simulated time fro
   gun (upside down in a cradle, grip butt up), comes down on it from above and closes the power grasp;
   the frames go through the :class:`~vgrasp.tracking.HandTracker` and the
   :class:`~vgrasp.engine.GraspEngine`, which must validate the grasp (attach). At attach the gun's pose
-  relative to the palm (``palm2gun``, measured in physics) carries over to the arm and the hand world is
-  closed (it is only needed for the grasp: aiming moves the arm's gun, not the virtual one — a held gun
-  is never released in this task): the arm's gun is fixed at the flange with
+  relative to the palm (``palm2gun``, measured in physics) carries over to the arm and the hand world
+  stops (it is only needed for the grasp: aiming moves the arm's gun, not the virtual one — a held gun
+  is never released in this task; one hand world serves the trial, reset to its settled state at each
+  operation's start, and its physics only steps once the hand is near the gun, see :class:`HandScene`;
+  the arm world waits until the attach, when mounting resets it): the arm's gun is fixed at the flange with
   ``flange2gun = palm2gun``, the arm is placed so the barrel points at the start aim point, and the
   :class:`~vgrasp.arm.mapping.CartesianMapper` engages (incremental control, eq 11 axes, scale k, the
   clutch). From then on each frame's palm maps to a flange target, which the arm follows (IK, position
@@ -36,14 +38,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..arm.dh import BAXTER_LEFT, IKConfig, rotation_error
+from ..arm.dh import BAXTER_LEFT, IKConfig, jacobian_from_frames, rotation_error
 from ..arm.mapping import CartesianMapper, MappingConfig
 from ..arm.pose import invert, pose_matrix
-from ..operators.scripted import TOP_GRASP_PALM2WORLD
 from ..operators.handle import Gamepad, GamepadConfig, HandleOperator
 from ..operators.human import GestureOperator, GestureScene, TrackingNoise
+from ..operators.scripted import TOP_GRASP_PALM2WORLD
 from ..operators.subject import Population, subject_seed
 from ..sim.world import Sim, SimConfig
+from ..units import quat_to_mat
 from .target import Target, add_target_board, shoot
 
 MODES = ("gesture", "handle")
@@ -104,6 +107,13 @@ MOUNT_IK = IKConfig(restarts=48)
 #: Trigger recogniser thresholds on the index flexion sum (rad): grip posture 60°, pulled 155°.
 TRIGGER_FIRE_RAD = math.radians(120.0)
 TRIGGER_REARM_RAD = math.radians(95.0)
+#: Near-gun rule of the hand world (m): physics starts stepping in the first frame in which the hand body's
+#: collision shapes come this close to the gun or its cradle; before, the hand cannot touch anything and its
+#: body is teleported along the tracked path instead. 3 cm is over three frames of the fastest reach (peak
+#: ~1 m/s, 9 mm per 110 Hz frame) and six of the final approach (peak ~0.5 m/s), so the hand always arrives
+#: through physics, its lag behind the tracked pose settled (statistics against stepping throughout:
+#: docs/shooting.md "Speed").
+NEAR_GUN_M = 0.03
 
 
 def _vec(name, v, n=3):
@@ -141,8 +151,8 @@ class ShootingConfig:
         chain).
     arm_solver_iterations : PyBullet solver iterations of the arm world (the arm has no contacts; 240 Hz
         steps kept: stepping it at the 110 Hz control rate moved the aim point up to 2.7 mm from the
-        240 Hz / 50-iteration reference on a 10 cm move, 20 iterations at 240 Hz 0.13 mm — measured,
-        docs/shooting.md "Speed").
+        240 Hz / 50-iteration reference on a 10 cm move, 20 iterations at 240 Hz 0.13 mm, 15 and 10
+        iterations ~0.5 mm for only ~10 % less step time — measured, docs/shooting.md "Speed").
     hand_solver_iterations : solver iterations of the hand world (the grasp phase; PyBullet's 50).
     """
 
@@ -333,6 +343,10 @@ class ArmScene:
         self._obj2com = pose_matrix(lp, lo)
         self.muzzle_obj = np.asarray(self.tool.muzzle)
         self.barrel_obj = np.asarray(self.tool.barrel_axis)
+        com2obj = invert(self._obj2com)
+        self._muzzle_com = com2obj[:3, :3] @ self.muzzle_obj + com2obj[:3, 3]
+        self._barrel_com = com2obj[:3, :3] @ self.barrel_obj
+        self._track_damping = TRACK_DAMPING ** 2 * np.eye(6)
         home = np.asarray(config.home_muzzle)
         centre = home - np.array([config.target_distance_m, 0.0, 0.0])
         self.target = Target(centre, normal=(1.0, 0.0, 0.0), up=(0.0, 0.0, 1.0))
@@ -360,21 +374,26 @@ class ArmScene:
         self.q_cmd = res.q.copy()
         self.arm.reset(res.q)
         self._constraint = self.arm.attach(self.gun.body_id, self.flange2obj @ self._obj2com)
+        # attach moves the gun but keeps its velocity: the operation starts with the gun at rest on the
+        # flange whatever it did before (a gun that fell while the hand world grasped would yank the arm)
+        c.resetBaseVelocity(self.gun.body_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         return float(res.pos_error_m)
 
     # -- per tick -------------------------------------------------------------------------------------------
     def track(self, T_flange: np.ndarray) -> None:
         """Joint targets toward a flange pose (base = world frame) by damped least squares from the last
-        command (the target moves little per tick)."""
+        command (the target moves little per tick). One pass of the chain's frames gives both the flange
+        pose and the Jacobian (the same numbers as ``chain.fk`` and ``chain.jacobian``)."""
         q = self.q_cmd
-        lam2 = TRACK_DAMPING ** 2
         w = TRACK_ORIENTATION_WEIGHT
+        lower, upper = self.chain.lower, self.chain.upper
         for _ in range(TRACK_ITERATIONS):
-            F = self.chain.fk(q)
-            J = self.chain.jacobian(q).copy()
+            frames = self.chain.frames(q)
+            F = frames[-1]
+            J = jacobian_from_frames(frames)
             e = np.concatenate([T_flange[:3, 3] - F[:3, 3], w * rotation_error(T_flange[:3, :3], F[:3, :3])])
             J[3:] *= w
-            q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e), self.chain.lower, self.chain.upper)
+            q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + self._track_damping, e), lower, upper)
         self.q_cmd = q
         self.arm.set_joint_targets(q)
 
@@ -388,18 +407,22 @@ class ArmScene:
         return invert(self.chain.fk(self.arm.joint_angles())) @ self.gun_pose()
 
     def muzzle_ray(self) -> tuple[np.ndarray, np.ndarray]:
-        G = self.gun_pose()
-        return G[:3, :3] @ self.muzzle_obj + G[:3, 3], G[:3, :3] @ self.barrel_obj
+        """The gun's muzzle (3,) m and barrel direction (3,) in the world, from the body's centre-of-mass
+        pose (the muzzle and barrel precomputed in the COM frame: no per-call pose conversions)."""
+        p, q = self.sim.client.getBasePositionAndOrientation(self.gun.body_id)
+        R = quat_to_mat(q)
+        return R @ self._muzzle_com + p, R @ self._barrel_com
 
     def aim_error(self) -> np.ndarray:
         """Where the barrel line meets the target plane, in target (u, v) coordinates (m)."""
         p, d = self.muzzle_ray()
-        n = self.target.normal
-        den = float(d @ n)
+        t = self.target
+        den = float(d @ t.normal)
         if abs(den) < 1e-9:
             return np.array([np.inf, np.inf])
-        s = float((self.target.centre - p) @ n) / den
-        return self.target.to_plane(p + s * d)
+        s = float((t.centre - p) @ t.normal) / den
+        h = p + s * d - t.centre
+        return np.array([float(h @ t.u), float(h @ t.v)])
 
     def fire(self):
         p, d = self.muzzle_ray()
@@ -454,16 +477,27 @@ class HandScene:
 
     The gun stands where the designed grasp (:func:`nominal_palm2obj`) puts it under the grasp palm pose
     (:func:`grasp_palm_pose`); whether the hand really holds it is the engine's decision.
+
+    One hand world serves all operations of a trial: :meth:`reset` removes the operation's hand body and
+    constraints and restores the world saved after the gun settled in its cradle (PyBullet
+    ``saveState`` / ``restoreState``), then starts a fresh tracker and engine — every operation begins
+    from the same physics state.
+
+    **Kinematic until near** (:data:`NEAR_GUN_M`): while the hand is far from the gun it cannot touch
+    anything, so the hand body is placed at each frame's tracked pose (teleported, zero velocity, the
+    retargeted joint angles) and the engine sees the frame (its FSM follows the hand), but physics does
+    not step. From the first frame in which any of the hand body's collision shapes comes within
+    :data:`NEAR_GUN_M` of the gun or the cradle (PyBullet closest points), the tracker drives the hand
+    through physics (240 Hz, every frame) until the operation ends — the switch is one-way, so contacts
+    are always fresh when the engine reads them.
     """
 
     def __init__(self, config: ShootingConfig, model, *, model_for=None):
         """``model`` : the hand model (its side is the tracked side); ``model_for`` : optional callable
         ``HandFrame -> HandModel`` choosing the model per frame (e.g. per calibrated hand id)."""
         from ..config import GraspConfig
-        from ..engine import GraspEngine
         from ..objects import ObjectGeometry, load_object, resolve_object
         from ..rules import ObjectProps
-        from ..tracking import HandTracker
         from ..units import mat_to_quat
 
         self.sim = Sim(SimConfig(solver_iterations=config.hand_solver_iterations))
@@ -481,23 +515,71 @@ class HandScene:
         bottom = float(lo[2])
         cx, cy = (hi[0] + lo[0]) / 2, (hi[1] + lo[1]) / 2
         half_x, half_y = (hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2
-        self.sim.add_box([half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M, half_y, bottom / 2], [cx, cy, bottom / 2])
+        boxes = [self.sim.add_box([half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M, half_y, bottom / 2],
+                                  [cx, cy, bottom / 2])]
         for side in (-1.0, 1.0):
             x = cx + side * (half_x + CRADLE_CLEARANCE_M + RAIL_WIDTH_M / 2)
-            self.sim.add_box([RAIL_WIDTH_M / 2, half_y, RAIL_HEIGHT_M / 2], [x, cy, bottom + RAIL_HEIGHT_M / 2])
+            boxes.append(self.sim.add_box([RAIL_WIDTH_M / 2, half_y, RAIL_HEIGHT_M / 2],
+                                          [x, cy, bottom + RAIL_HEIGHT_M / 2]))
         self.sim.step(RACK_SETTLE_STEPS)
-        self.tracker = HandTracker(self.sim, model_for or (lambda h: model), sides=(model.side,))
-        gcfg = GraspConfig(**config.engine) if config.engine else GraspConfig()
-        self.engine = GraspEngine(self.tracker, gcfg)
+        c = self.sim.client
+        self._near_bodies = (self.gun.body_id, *boxes)
+        self._saved = c.saveState()
+        self._nbodies = c.getNumBodies()
+        self.model, self._model_for = model, model_for
+        self._grasp_config = GraspConfig(**config.engine) if config.engine else GraspConfig()
         m = spec.material
-        self.engine.register_object(self.gun.body_id, ObjectProps(mass=self.gun.mass, friction=m.friction,
-                                                                  material=m.name))
+        self._gun_props = ObjectProps(mass=self.gun.mass, friction=m.friction, material=m.name)
         self.side = model.side
         self.gun_pose0 = self.gun.pose()
+        self._fresh_operation()
+
+    def _fresh_operation(self) -> None:
+        from ..engine import GraspEngine
+        from ..tracking import HandTracker
+
+        model = self.model
+        self.tracker = HandTracker(self.sim, self._model_for or (lambda h: model), sides=(model.side,))
+        self.engine = GraspEngine(self.tracker, self._grasp_config)
+        self.engine.register_object(self.gun.body_id, self._gun_props)
         self.events: list = []
+        self.physics = False  # the hand has come near the gun: physics steps (one-way per operation)
+        self.physics_from_s = None  # frame time of the first physics step (None: never near)
+
+    def reset(self) -> None:
+        """Back to the settled world for the next operation: the hand body and every constraint removed,
+        the saved state restored, a new tracker and engine."""
+        c = self.sim.client
+        for i in reversed(range(c.getNumConstraints())):
+            c.removeConstraint(c.getConstraintUniqueId(i))
+        for body in self.tracker.bodies.values():
+            c.removeBody(body.body)
+        if c.getNumBodies() != self._nbodies:
+            raise RuntimeError(f"hand world reset: expected {self._nbodies} bodies, found {c.getNumBodies()}")
+        c.restoreState(self._saved)
+        self._fresh_operation()
+
+    def near_gun(self, body) -> bool:
+        """Whether any part of the hand body (its collision shapes at their current pose) is within
+        :data:`NEAR_GUN_M` of the gun or the cradle (PyBullet closest points, no stepping)."""
+        c = self.sim.client
+        return any(c.getClosestPoints(body.body, o, NEAR_GUN_M) for o in self._near_bodies)
 
     def step(self, frame) -> bool:
         """Track one frame, run the engine; True while the engine holds the gun."""
+        if not self.physics:
+            for h in frame.hands:
+                if h.side != self.side:
+                    continue
+                # far so far: teleport the hand body to the tracked pose, then test the near-gun rule
+                body = self.tracker.body_for(h)
+                body.reset_to(h.palm_position, h.palm2world, body.model.retarget(h))
+                if self.near_gun(body):
+                    self.physics = True
+                    self.physics_from_s = frame.timestamp
+            if not self.physics:
+                self.events += self.engine.step(frame)
+                return self.engine.held(self.side) == self.gun.body_id
         self.tracker.step(frame)
         self.events += self.engine.step(frame)
         return self.engine.held(self.side) == self.gun.body_id
@@ -573,6 +655,7 @@ def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = 
     rng = trial_rng(config, subject, mode)
     offsets = start_offsets(config, subject)
     arm = ArmScene(config)
+    hand_world = None
     sim_time = 0.0
     shots = []
     try:
@@ -588,12 +671,17 @@ def run_trial(config: ShootingConfig, subject: int, mode: str, *, noisy: bool = 
             model = default_hand(config.hand_side)
             op = GestureOperator(params, model, rng, rate_hz=config.rate_hz, noise=config.tracking_noise,
                                  noisy=noisy)
+            if config.grasp == "engine":
+                hand_world = HandScene(config, model)  # one hand world per trial, reset per operation
             for i in range(config.shots):
-                rec = _gesture_operation(config, arm, op, model, offsets[i], trace, _tick_hook(on_tick, i + 1, mode))
+                rec = _gesture_operation(config, arm, op, model, offsets[i], trace, _tick_hook(on_tick, i + 1, mode),
+                                         hand_world=hand_world)
                 shots.append({"subject": subject, "mode": mode, "index": i + 1, **rec})
                 sim_time += rec["time_s"]
     finally:
         arm.close()
+        if hand_world is not None:
+            hand_world.close()
     return {"subject": subject, "mode": mode, "shots": shots, "sim_time_s": sim_time,
             "wall_s": time.perf_counter() - t_wall, "subject_params": params.to_dict()}
 
@@ -670,17 +758,26 @@ def _handle_operation(config: ShootingConfig, arm: ArmScene, op: HandleOperator,
 
 
 def _gesture_operation(config: ShootingConfig, arm: ArmScene, op, model, offset,
-                       trace: list | None = None, hook=None, model_for=None) -> dict:
+                       trace: list | None = None, hook=None, model_for=None, hand_world: HandScene | None = None
+                       ) -> dict:
     """One gesture operation. ``op`` is the hand source: ``begin(scene, t0, holding=...)``, ``tick(t,
     seen_error_uv, grasped) -> HandFrame | None`` (None: no hand in view this tick) and ``log`` (a list of
     ``(t, state)``) — the simulated :class:`GestureOperator` or a recorded / live hand
     (:mod:`vgrasp.tasks.shooting_input`). ``model_for`` : optional per-frame hand model (see
-    :class:`TriggerDetector`)."""
+    :class:`TriggerDetector`). ``hand_world`` : the trial's :class:`HandScene`, reset here for this
+    operation and left open (the caller closes it); without it the operation builds and closes its own."""
     from ..leap.frame import Frame
 
     dt = 1.0 / config.rate_hz
     engine_grasp = config.grasp == "engine"
-    hand = HandScene(config, model, model_for=model_for) if engine_grasp else None
+    own_world = engine_grasp and hand_world is None
+    hand = None
+    if engine_grasp:
+        if hand_world is None:
+            hand = HandScene(config, model, model_for=model_for)
+        else:
+            hand = hand_world
+            hand.reset()
     try:
         palm2obj_nominal = nominal_palm2obj(arm.tool)
         grasp_p, grasp_R = grasp_palm_pose()
@@ -720,9 +817,13 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op, model, offset,
                             hook(t, k, "attach", arm, hand, frame, False)
                         # the hand world is not needed while aiming: the grasp is held by the engine's
                         # constraint and the arm carries the gun (see docs/shooting.md, "Speed")
-                        hand.close()
+                        if own_world:
+                            hand.close()
                         hand = None
                     arm.mount(p2o, offset)
+                    # the arm world has stood still since the last operation (mount resets its state): its
+                    # clock starts here
+                    t0 = arm.sim.time_s - k * dt
                     mapper.engage(hf.palm_position, arm.chain.fk(arm.q_cmd))
                     delay = _Delay(config.gesture_latency_s)
                     seen = _Seen(config.visual_delay_s)
@@ -750,7 +851,8 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op, model, offset,
                 arm.flange2obj = None
                 return rec
             k += 1
-            arm.sim.step(_substeps(arm.sim, t0 + k * dt))
+            if held:  # before the grasp the arm world has nothing to do: the arm waits, mount resets it
+                arm.sim.step(_substeps(arm.sim, t0 + k * dt))
             if hook is not None:
                 hook(k * dt, k, "tick", arm, hand, frame, held)
             if k * dt > config.max_operation_s:
@@ -760,7 +862,7 @@ def _gesture_operation(config: ShootingConfig, arm: ArmScene, op, model, offset,
                 arm.flange2obj = None
                 return rec
     finally:
-        if hand is not None:
+        if hand is not None and own_world:
             hand.close()
 
 
