@@ -242,3 +242,19 @@ def test_min_jerk_scalar_equals_min_jerk(s):
     from vgrasp.operators.motor import min_jerk, min_jerk_scalar
 
     assert min_jerk_scalar(s) == pytest.approx(float(min_jerk(s)), abs=1e-15)
+
+
+def test_dask_scheduler_gives_the_same_shots_as_the_local_pool(tmp_path):
+    """`vgrasp shoot --scheduler tcp://…` on a real scheduler and worker on 127.0.0.1 gives the same
+    shots as a local process-pool run (per-task seeds come from (seed, subject, mode), not from order)."""
+    from distributed import LocalCluster
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None, timeout=60)
+    try:
+        out_d, js_d = _shoot(tmp_path, "dask", "--mode", "handle", "--scheduler", cluster.scheduler_address)
+    finally:
+        cluster.close(timeout=60)
+    out_l, js_l = _shoot(tmp_path, "local", "--mode", "handle", "--workers", "2")
+    assert (out_d / "shots.csv").read_text() == (out_l / "shots.csv").read_text()
+    assert js_d["modes"] == js_l["modes"]
