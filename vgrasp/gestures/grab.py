@@ -358,8 +358,8 @@ class GraspFSM:
                 raise ValueError(f"timestamps must increase, got {t} after {prev.timestamp}")
             sc = abs(g_c - prev.grab_value) / dt
             sp = abs(g_p - prev.pinch_value) / dt
-        pos = tuple(float(v) for v in position)
-        rot = tuple(float(v) for v in rotation)
+        pos = tuple(position.tolist()) if isinstance(position, np.ndarray) else tuple(float(v) for v in position)
+        rot = tuple(rotation.tolist()) if isinstance(rotation, np.ndarray) else tuple(float(v) for v in rotation)
         cur = HandState(t, g_c, g_p, sc, sp, pos, rot)
 
         was_in = self.state is not State.RELEASED

@@ -133,6 +133,7 @@ class HandBody:
         self._forces = [self.config.finger_max_torque_nm] * self.n_joints
         self._kp = [self.config.finger_position_gain] * self.n_joints
         self._kd = [self.config.finger_velocity_gain] * self.n_joints
+        self._zero_rates = [0.0] * self.n_joints
         self.target_position = np.array(palm_position, dtype=float)
         self.target_orientation = orn
         self.target_angles = np.zeros((5, 4)) if angles is None else model.clamp(angles)
@@ -147,12 +148,13 @@ class HandBody:
         c = self.sim.client
         orn = mat_to_quat(palm2world) if palm_quat is None else palm_quat
         q = self.model.clamp(angles)
-        self.target_position = np.asarray(palm_position, dtype=float)
+        self.target_position = pos = np.asarray(palm_position, dtype=float)
         self.target_orientation = orn
         self.target_angles = q
-        c.changeConstraint(self.constraint, list(palm_position), jointChildFrameOrientation=orn.tolist(),
+        # plain Python floats: PyBullet converts them faster than numpy scalars (per-frame path)
+        c.changeConstraint(self.constraint, pos.tolist(), jointChildFrameOrientation=orn.tolist(),
                            maxForce=self.config.palm_max_force_n)
-        qd = [0.0] * self.n_joints if angle_rates is None else np.ravel(angle_rates).tolist()
+        qd = self._zero_rates if angle_rates is None else np.ravel(angle_rates).tolist()
         c.setJointMotorControlArray(self.body, self.joints, pybullet.POSITION_CONTROL,
                                     targetPositions=q.ravel().tolist(), targetVelocities=qd,
                                     forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
