@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from collections import deque
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -41,6 +40,7 @@ import numpy as np
 from ..arm.dh import BAXTER_LEFT, IKConfig, jacobian_from_frames, rotation_error
 from ..arm.mapping import CartesianMapper, MappingConfig
 from ..arm.pose import invert, pose_matrix
+from ..configio import load
 from ..operators.handle import Gamepad, GamepadConfig, HandleOperator
 from ..operators.human import GestureOperator, GestureScene, TrackingNoise
 from ..operators.scripted import TOP_GRASP_PALM2WORLD
@@ -237,18 +237,7 @@ class ShootingConfig:
 
     @classmethod
     def from_toml(cls, path) -> "ShootingConfig":
-        p = Path(path)
-        try:
-            with p.open("rb") as fh:
-                data = tomllib.load(fh)
-        except OSError as exc:
-            raise ValueError(f"{p}: cannot read config ({exc.strerror or exc})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{p}: not valid TOML ({exc})") from None
-        try:
-            return cls.from_dict(data)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{p}: {exc}") from None
+        return load(path, cls.from_dict, what="shooting config")
 
     def to_dict(self) -> dict:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
