@@ -5,9 +5,6 @@ client id and no module-level ``pybullet`` call outside this package.
 """
 from __future__ import annotations
 
-import os
-import sys
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +12,7 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+from .._quiet import silenced
 from ..units import GRAVITY
 
 
@@ -59,30 +57,6 @@ class SimConfig:
             raise ValueError(f"gravity must be finite, got {self.gravity}")
 
 
-@contextmanager
-def _c_stdout_silenced():
-    """Discard C-level writes to stdout (fd 1) for a moment.
-
-    PyBullet's C code prints ``argv[0]=`` on stdout when it connects, which would break ``--json``
-    output (exactly one JSON object on stdout).
-    """
-    try:
-        fd_out = sys.__stdout__.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stdout (e.g. captured): nothing to protect
-        yield
-        return
-    sys.__stdout__.flush()
-    saved = os.dup(fd_out)
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, fd_out)
-        os.close(devnull)
-        yield
-    finally:
-        os.dup2(saved, fd_out)
-        os.close(saved)
-
-
 class Sim:
     """A headless (DIRECT) or GUI PyBullet world.
 
@@ -92,7 +66,7 @@ class Sim:
     def __init__(self, config: SimConfig | None = None, *, gui: bool = False):
         self.config = config or SimConfig()
         mode = pybullet.GUI if gui else pybullet.DIRECT
-        with _c_stdout_silenced():
+        with silenced("stdout"):  # PyBullet's C code prints "argv[0]=" on connect: keep --json clean
             self.client = BulletClient(connection_mode=mode)
         self._closed = False
         self.reset()
