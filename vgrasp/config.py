@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from .configio import load
+from .configio import known_keys, load
 
 PAIRINGS: tuple[str, ...] = ("all-pairs", "opposition")
 
@@ -250,11 +250,7 @@ def _material_from_mapping(name: str, table: Mapping) -> MaterialOverride:
 
 def config_from_dict(data: Mapping[str, Any]) -> GraspConfig:
     """Build a :class:`GraspConfig` from a mapping (as read from TOML); unknown keys are refused."""
-    names = {f.name for f in fields(GraspConfig)}
-    unknown = set(data) - names
-    if unknown:
-        raise ValueError(f"unknown config keys {sorted(unknown)}; allowed: {sorted(names)}")
-    return GraspConfig(**dict(data))
+    return GraspConfig(**known_keys(GraspConfig, data, "config"))
 
 
 def load_config(path: str | Path) -> GraspConfig:

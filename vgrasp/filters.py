@@ -32,11 +32,11 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from .configio import load
+from .configio import known_keys, load
 from .leap.frame import Frame, HandFrame
 
 # -- defaults (where they come from) --------------------------------------------------------------
@@ -114,11 +114,7 @@ class FilterConfig:
         """Build from a mapping; unknown keys are an error (a typo must not pass silently)."""
         if not isinstance(data, dict):
             raise ValueError(f"filter config must be a table, got {data!r}")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown filter config keys {unknown}; known: {sorted(known)}")
-        return cls(**data)
+        return cls(**known_keys(cls, data, "filter config"))
 
     @classmethod
     def from_toml(cls, path, section: str = "filters") -> "FilterConfig":

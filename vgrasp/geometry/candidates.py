@@ -38,6 +38,7 @@ from typing import Iterable
 
 import numpy as np
 
+from ..configio import known_keys
 from ..errors import InputError
 from ..hand.model import HandModel
 from ..objects.geometry import ObjectGeometry
@@ -169,13 +170,7 @@ class CandidateConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "CandidateConfig":
-        from dataclasses import fields
-
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown candidate keys {sorted(unknown)}; allowed: {sorted(names)}")
-        return cls(**d)
+        return cls(**known_keys(cls, d, "candidate"))
 
 
 @dataclass(frozen=True, eq=False)

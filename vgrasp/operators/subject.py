@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..configio import load
+from ..configio import known_keys, load
 from .motor import LogNormal, Normal, dist_from
 
 
@@ -88,11 +88,7 @@ class Population:
 
     @classmethod
     def from_dict(cls, data: dict) -> "Population":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown population parameter(s) {unknown}; known: {sorted(known)}")
-        return cls(**data)
+        return cls(**known_keys(cls, data, "population"))
 
     @classmethod
     def from_toml(cls, path) -> "Population":

@@ -27,7 +27,7 @@ the hand changes shape (for the recognition-rate matrix).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation, Slerp
 
-from ..configio import load
+from ..configio import known_keys, load
 from ..gestures.poses import GESTURES
 from ..hand.model import HandModel
 from ..leap.frame import Frame, HandFrame
@@ -205,11 +205,7 @@ class OperatorNoise:
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "noise") -> OperatorNoise:
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown OperatorNoise keys {sorted(unknown)} in {where}")
-        return cls(**data)
+        return cls(**known_keys(cls, data, f"OperatorNoise ({where})"))
 
 
 #: No noise at all (for tests and for checking the scripts themselves).

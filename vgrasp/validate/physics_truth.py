@@ -36,11 +36,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet
 
+from ..configio import known_keys
 from ..contacts import aggregate_by_finger, contacts_from_pybullet
 from ..hand.model import HandModel
 from ..objects.body import ObjectBody, load_object
@@ -146,11 +147,7 @@ class TruthProtocol:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TruthProtocol":
-        names = {f.name for f in fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"unknown protocol keys {sorted(unknown)}; allowed: {sorted(names)}")
-        return cls(**d)
+        return cls(**known_keys(cls, d, "protocol"))
 
     def steps(self, seconds: float) -> int:
         return int(round(seconds / self.timestep_s))
