@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import accel
 from .engine import GraspEngine
 from .filters import FilterConfig, FrameFilter
 from .hand import default_hand
@@ -80,7 +81,8 @@ def bench_frame() -> dict:
     Returns
     -------
     dict with ``frame_us``, ``raw_step_us``, ``ratio``, ``realtime_factor`` (at 110 Hz tracking),
-    ``steps_per_frame``, ``frames``.
+    ``steps_per_frame``, ``frames``, ``python_us`` (frame_us − raw_step_us: what the Python layer
+    adds) and ``accelerated`` (whether the compiled fast path :mod:`vgrasp.accel` was in use).
     """
     texts = _frames_json()
     model = default_hand("right")
@@ -142,6 +144,8 @@ def bench_frame() -> dict:
         "raw_step_us": round(raw_us, 2),
         "ratio": round(frame_us / raw_us, 4),
         "realtime_factor": round((1e6 / TRACKING_HZ) / frame_us, 3),
+        "python_us": round(frame_us - raw_us, 2),
+        "accelerated": accel.enabled(),
         "steps_per_frame": round(float(np.mean(steps)), 4),
         "frames": n,
         "solver_iterations": cfg.solver_iterations,

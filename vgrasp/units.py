@@ -93,8 +93,8 @@ def mat_to_quat(m) -> np.ndarray:
     else:
         s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
         w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
-    q = np.array([x, y, z, w])
-    q /= np.linalg.norm(q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)  # as vgrasp/_accel.c, so both give the same bits
+    q = np.array([x / n, y / n, z / n, w / n])
     return -q if q[3] < 0 else q
 
 

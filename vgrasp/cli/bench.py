@@ -34,7 +34,9 @@ def run(args) -> int:
     print(f"stepSimulation only {r['raw_step_us']:9.1f} µs/frame")
     print(f"ratio               {r['ratio']:9.3f}  (target ≤ 1.2)")
     print(f"real-time factor    {r['realtime_factor']:9.1f}× at 110 Hz tracking (target ≥ 10)")
+    if not r["accelerated"]:
+        print("(compiled fast path not in use: VGRASP_PURE is set or vgrasp._accel was not built)")
     for k, v in r.items():
-        if k not in ("frame_us", "raw_step_us", "ratio", "realtime_factor", "steps_per_frame"):
+        if k not in ("frame_us", "raw_step_us", "ratio", "realtime_factor", "steps_per_frame", "accelerated"):
             print(f"{k:20s}{v}")
     return 0

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..accel import module as _accel_module
 from ..units import FINGERS
 
 #: Angle order within a finger.
@@ -170,6 +171,7 @@ class HandModel:
             "lengths": np.stack([x.lengths for x in f]),  # (5,3)
             "limits": np.stack([x.limits for x in f]),  # (5,4,2)
         }
+        stack["root_t"] = np.ascontiguousarray(stack["root_rot"].transpose(0, 2, 1))  # (5,3,3) palm2root
         object.__setattr__(self, "_stack", stack)
 
     # -- accessors ---------------------------------------------------------------------------
@@ -240,11 +242,27 @@ class HandModel:
     def _retarget(self, joints, palm2world, bases_palm) -> np.ndarray:
         """Retarget joints given in a frame whose axes are ``palm2world`` (identity: the palm frame).
 
+        Uses the compiled fast path when it is built (:mod:`vgrasp.accel`); :meth:`_retarget_py`
+        is the reference it is tested against.
+        """
+        fast = _accel_module()
+        if fast is not None:
+            out = np.empty((5, 4))
+            try:
+                fast.retarget(joints, palm2world, self._stack["root_t"], bases_palm, out)
+                return out
+            except (BufferError, ValueError, TypeError):  # not contiguous float64: the reference copes
+                pass
+        return self._retarget_py(joints, palm2world, bases_palm)
+
+    def _retarget_py(self, joints, palm2world, bases_palm) -> np.ndarray:
+        """The reference retargeting (pure Python), see :meth:`_retarget`.
+
         Plain float arithmetic on small lists: this runs for every hand of every tracking frame,
         where numpy's per-call overhead on 3-vectors would cost several times more.
         """
         # per finger: world (or palm) bone vector -> root frame: u = R_fᵀ · palm2worldᵀ · d
-        rt = self._stack["root_rot"].transpose(0, 2, 1)
+        rt = self._stack["root_t"]
         m = np.matmul(rt, np.asarray(palm2world).T).tolist()
         jl = np.asarray(joints, dtype=float).tolist()
         bx_all = None

@@ -36,6 +36,20 @@ SIDES = ("right", "left")
 UNIT_TOLERANCE = 0.05
 #: Below this length (unitless, of a nominally unit vector) a normal/direction counts as zero.
 ZERO_VECTOR = 0.5
+#: Beyond this |cos| between palm normal and palm direction (60°; Leap's are perpendicular) the
+#: palm frame is refused as ill-defined.
+PARALLEL_MAX = 0.5
+
+#: Where each field lies in the float64 data block of a hand from the compiled parser
+#: (``vgrasp._accel.frame_v6``): name -> (start, shape). World axes and SI units, as the fields.
+FAST_LAYOUT: dict[str, tuple[int, tuple[int, ...]]] = {
+    "palm_position": (0, (3,)), "palm_normal": (3, (3,)), "palm_direction": (6, (3,)),
+    "palm_velocity": (9, (3,)), "joints": (12, (5, 4, 3)), "palm2world": (72, (3, 3)), "palm_quat": (81, (4,)),
+    "carp": (85, (5, 3)), "bases": (100, (5, 4, 3, 3)),
+}
+_FAST_FIELDS = tuple((k, slice(i, i + math.prod(sh)), sh) for k, (i, sh) in FAST_LAYOUT.items() if k not in ("carp", "bases"))
+_CARP = slice(FAST_LAYOUT["carp"][0], FAST_LAYOUT["carp"][0] + 15)
+_BASES = slice(FAST_LAYOUT["bases"][0], FAST_LAYOUT["bases"][0] + 180)
 
 
 class FrameError(ValueError):
@@ -170,7 +184,7 @@ class HandFrame:
             set_(self, "extended", ext)
         conf = _strength("confidence", self.confidence)
         set_(self, "confidence", 1.0 if conf is None else conf)
-        if abs(float(self.palm_normal @ self.palm_direction)) > 0.5:
+        if abs(float(self.palm_normal @ self.palm_direction)) > PARALLEL_MAX:
             raise FrameError("zero_normal", "palm normal and direction are nearly parallel")
         p2w = palm_basis(self.palm_normal, self.palm_direction)
         p2w.setflags(write=False)
@@ -241,6 +255,27 @@ class HandFrame:
         self._validate(arrays_checked=True)
         return self
 
+    @classmethod
+    def _from_fast(cls, side, hand_id, data, grab, pinch, extended, confidence, has_carp, has_bases) -> "HandFrame":
+        """A hand from the compiled parser's tuple (already validated there; see :mod:`vgrasp.accel`).
+
+        ``data`` is bytes of float64 laid out as :data:`FAST_LAYOUT`; the arrays are read-only views of it.
+        """
+        a = np.frombuffer(data)  # read-only, as every HandFrame array
+        self = object.__new__(cls)
+        set_ = object.__setattr__
+        set_(self, "side", side)
+        set_(self, "hand_id", hand_id)
+        for name, part, shape in _FAST_FIELDS:
+            set_(self, name, a[part].reshape(shape))
+        set_(self, "carp", a[_CARP].reshape(5, 3) if has_carp else None)
+        set_(self, "bases", a[_BASES].reshape(5, 4, 3, 3) if has_bases else None)
+        set_(self, "grab_strength", grab)
+        set_(self, "pinch_strength", pinch)
+        set_(self, "extended", extended)
+        set_(self, "confidence", confidence)
+        return self
+
     @property
     def tips(self) -> np.ndarray:
         """Fingertip positions ``(5, 3)`` m, thumb first."""
@@ -271,6 +306,15 @@ class Frame:
         sides = [h.side for h in self.hands]
         if len(set(sides)) != len(sides):
             raise FrameError("bad_side", f"two hands of the same side in one frame: {sides}")
+
+    @classmethod
+    def _from_fast(cls, timestamp: float, frame_id: int, hands: tuple) -> "Frame":
+        """A frame from the compiled parser (finite timestamp, at most one hand per side, checked there)."""
+        self = object.__new__(cls)
+        object.__setattr__(self, "timestamp", timestamp)
+        object.__setattr__(self, "frame_id", frame_id)
+        object.__setattr__(self, "hands", hands)
+        return self
 
     @staticmethod
     def leap_timestamp(us) -> float:

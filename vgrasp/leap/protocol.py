@@ -27,6 +27,7 @@ import reprlib
 
 import numpy as np
 
+from ..accel import module as _accel_module
 from ..units import LEAP2WORLD_ROT, MM, US
 from .frame import Frame, FrameError, HandFrame
 
@@ -211,7 +212,24 @@ def parse_v6_frame(obj) -> tuple[Frame, tuple[FrameError, ...]]:
     ------
     FrameError
         When the frame as a whole is unusable (``malformed`` / ``non_finite``).
+
+    Notes
+    -----
+    A clean frame takes the compiled fast path when it is built (:mod:`vgrasp.accel`); everything
+    else, and every frame when it is not, takes the Python code below, which is the definition.
     """
+    fast = _accel_module()
+    if fast is not None:
+        r = fast.frame_v6(obj)
+        if r is not None:
+            ts, fid, hands = r
+            from_fast = HandFrame._from_fast
+            return Frame._from_fast(ts, fid, tuple([from_fast(*h) for h in hands])), ()
+    return _parse_v6_frame(obj)
+
+
+def _parse_v6_frame(obj) -> tuple[Frame, tuple[FrameError, ...]]:
+    """The reference parser (see :func:`parse_v6_frame`)."""
     if not isinstance(obj, dict):
         raise FrameError("malformed", f"a frame must be an object, got {show(obj)}")
     if "timestamp" not in obj:
