@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from operator import mul
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
@@ -306,8 +307,11 @@ def _aggregate_one(pts: list, nrms: list, frcs: list):
     if ws is None:
         k = len(pts)
         ws = [1.0 / k] * k
-    p = [sum(w * q[i] for w, q in zip(ws, pts)) for i in range(3)]
-    n = [sum(w * q[i] for w, q in zip(ws, nrms)) for i in range(3)]
+    # per coordinate sum_j w_j·q_j[i], the terms in point order (map + mul: no generator per sum)
+    px, py, pz = zip(*pts)
+    nx, ny, nz = zip(*nrms)
+    p = [sum(map(mul, ws, px)), sum(map(mul, ws, py)), sum(map(mul, ws, pz))]
+    n = [sum(map(mul, ws, nx)), sum(map(mul, ws, ny)), sum(map(mul, ws, nz))]
     ln = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
     if ln < CANCELLED_NORMAL:
         # opposite normals on one finger cancel: take the normal of its strongest point (ties, and
@@ -372,19 +376,34 @@ def _from_groups(groups: dict, n_points: int) -> FingerContacts:
             pts.append(p)
             nrms.append(n)
             frcs.append(f)
-    k = len(fingers)
     # Trusted, already validated values: skip FingerContacts.__post_init__ (≈ 20 µs of checks).
-    out = object.__new__(FingerContacts)
-    out.__dict__.update(
-        fingers=np.array(fingers, dtype=np.int64),
-        points=np.array(pts, dtype=float).reshape(k, 3),
-        normals=np.array(nrms, dtype=float).reshape(k, 3),
-        forces=np.array(frcs, dtype=float).reshape(k),
-        palm=palm,
-        n_points=n_points,
-        as_lists=(fingers, pts, nrms, frcs),  # already have them: prime the cache
-    )
+    out = object.__new__(_ListFingerContacts)
+    out.__dict__.update(palm=palm, n_points=n_points, as_lists=(fingers, pts, nrms, frcs))
     return out
+
+
+class _ListFingerContacts(FingerContacts):
+    """A :class:`FingerContacts` made from already validated plain lists (the per-frame read-out).
+
+    The rules read only ``as_lists``, so the four arrays are built on first access (≈ 3 µs saved
+    per read-out); they equal what :class:`FingerContacts` itself would hold.
+    """
+
+    @cached_property
+    def fingers(self) -> np.ndarray:
+        return np.array(self.as_lists[0], dtype=np.int64)
+
+    @cached_property
+    def points(self) -> np.ndarray:
+        return np.array(self.as_lists[1], dtype=float).reshape(len(self.as_lists[0]), 3)
+
+    @cached_property
+    def normals(self) -> np.ndarray:
+        return np.array(self.as_lists[2], dtype=float).reshape(len(self.as_lists[0]), 3)
+
+    @cached_property
+    def forces(self) -> np.ndarray:
+        return np.array(self.as_lists[3], dtype=float).reshape(len(self.as_lists[0]))
 
 
 @dataclass(frozen=True)

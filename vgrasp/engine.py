@@ -81,7 +81,7 @@ class _Side:
     constraint: int | None = None
     fail_since: float | None = None
     last_seen: float | None = None
-    last_velocity: list | None = None
+    last_velocity: Any = None  # the palm velocity (3,) m/s at last_t
     last_t: float | None = None
     state: HandState | None = None
 
@@ -105,6 +105,8 @@ class GraspEngine:
         self.events: list[Event] = []
         self.last_explain: dict = {}  # side -> the latest Explain record (rules evaluated)
         self.last_step: dict = {}  # side -> the FSM's GestureStep of the latest frame
+        # bound once: BulletClient.__getattr__ builds a new functools.partial on every access
+        self._contact_points = self.sim.client.getContactPoints
 
     # -- setup -----------------------------------------------------------------------------------
     def register_object(self, body: int, props: ObjectProps) -> None:
@@ -133,7 +135,9 @@ class GraspEngine:
         return out
 
     def _side(self, hand, body) -> _Side:
-        s = self.sides.setdefault(hand.side, _Side())
+        s = self.sides.get(hand.side)
+        if s is None:
+            s = self.sides[hand.side] = _Side()
         if s.hand_id != hand.hand_id or s.fsm is None:
             # a new hand id: the device refitted its model, so a new m and an empty history. A held
             # object stays held; from now on the rules (and their grace period) decide its release
@@ -143,30 +147,37 @@ class GraspEngine:
             s.last_velocity = None
         return s
 
-    def _acceleration(self, s: _Side, hand, t: float):
-        if not self.config.hand_acceleration:
+    def _acceleration(self, v, last_v, last_t: float | None, t: float):
+        """The palm's acceleration ``[ax, ay, az]`` m/s² from its velocities ``v`` at ``t`` and
+        ``last_v`` at ``last_t`` (m/s, (3,) arrays), clipped to :data:`MAX_HAND_ACCELERATION`; None
+        when unknown or when the disturbance model leaves it out."""
+        if not self.config.hand_acceleration or last_v is None or last_t is None or not t > last_t:
             return None
-        a = None
-        v = hand.palm_velocity.tolist()
-        if s.last_velocity is not None and s.last_t is not None and t > s.last_t:
-            dt = t - s.last_t
-            a = [(x - y) / dt for x, y in zip(v, s.last_velocity)]
-            n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-            if n > MAX_HAND_ACCELERATION:
-                a = [x * (MAX_HAND_ACCELERATION / n) for x in a]
-        s.last_velocity = v
-        s.last_t = t
+        dt = t - last_t
+        a = [(x - y) / dt for x, y in zip(v.tolist(), last_v.tolist())]
+        n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        if n > MAX_HAND_ACCELERATION:
+            a = [x * (MAX_HAND_ACCELERATION / n) for x in a]
         return a
 
     def contacts(self, side: str) -> dict[int, FingerContacts]:
         """The hand's current contacts with registered objects, aggregated per finger: ``{body: FingerContacts}``."""
         body = self.tracker.bodies[side]
-        pts = self.sim.client.getContactPoints(bodyA=body.body)
+        pts = self._contact_points(bodyA=body.body)
         by_obj: dict[int, list] = {}
         for p in pts:
             if p[2] in self.objects:
                 by_obj.setdefault(p[2], []).append(p)
         return {o: finger_contacts_from_pybullet(v, o, body.link_map, body.body) for o, v in sorted(by_obj.items())}
+
+    def _held_contacts(self, body, obj: int) -> FingerContacts:
+        """The hand's contacts with the one object it holds (== ``contacts(side).get(obj)``).
+
+        PyBullet filters by both bodies itself: the same points in the same order, without the
+        hand's other contacts (e.g. with the table).
+        """
+        pts = self._contact_points(bodyA=body.body, bodyB=obj)
+        return finger_contacts_from_pybullet(pts, obj, body.link_map, body.body) if pts else _NO_CONTACTS
 
     def evaluate(self, side: str, obj: int, contacts: FingerContacts, hand_acceleration=None):
         """The rules on one object's aggregated contacts; returns the explain record."""
@@ -178,9 +189,11 @@ class GraspEngine:
         ev: list[Event] = []
         gs = s.fsm.update(hand, t)
         self.last_step[side] = gs
-        s.state = s.fsm.history[len(s.fsm.history) - 1]
+        s.state = s.fsm.last_state
         s.last_seen = t
-        acc = self._acceleration(s, hand, t)
+        # the velocities are kept every frame; the acceleration is worked out only where the rules run
+        v, last_v, last_t = hand.palm_velocity, s.last_velocity, s.last_t
+        s.last_velocity, s.last_t = v, t
         if gs.entered:
             ev.append(Event(t, fid, side, "gesture_enter", reason=f"{gs.entered} value below G_T"))
         if gs.left:
@@ -189,8 +202,8 @@ class GraspEngine:
             if gs.left:
                 ev.extend(self._release(frame, side, s, "the hand left the gesture state", gs.snapback))
                 return ev
-            contacts = self.contacts(side).get(s.held, _NO_CONTACTS)
-            ex = self.evaluate(side, s.held, contacts, acc)
+            contacts = self._held_contacts(body, s.held)
+            ex = self.evaluate(side, s.held, contacts, self._acceleration(v, last_v, last_t, t))
             self.last_explain[side] = ex
             if ex.grasped:
                 s.fail_since = None
@@ -204,6 +217,7 @@ class GraspEngine:
                                             None, ex.to_dict()))
             return ev
         if s.fsm.in_gesture:
+            acc = self._acceleration(v, last_v, last_t, t)
             for obj, contacts in self.contacts(side).items():
                 ex = self.evaluate(side, obj, contacts, acc)
                 self.last_explain[side] = ex

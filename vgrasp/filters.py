@@ -131,13 +131,42 @@ def _alpha(te: float, cutoff):
     return 1.0 / (1.0 + tau / te)
 
 
+#: Relative distance of V_i from V_cutoff within which the verdict is recomputed with numpy (see
+#: :func:`_exceeds`). Plain-float and numpy |d|² differ by a few ulp (~1e-16 relative), far inside it.
+_RECHECK_MARGIN = 1e-9
+
+
+def _exceeds(hist: list, k: int, p: list, cutoff: float) -> bool:
+    """Eq 5–6 in plain floats: ``|p − mean(hist[:k] + [p])| >= cutoff``; p, rows ``[x, y, z]`` m.
+
+    The verdict is the one numpy gives (``(hist[:k].sum(axis=0) + p) / (k + 1)``, then
+    ``sqrt(d @ d)``): the sums run in numpy's order (row by row), so the mean and ``d`` are the same
+    bit for bit; only ``d @ d`` may differ in the last bits (numpy's dot fuses multiply-adds), so
+    near the cutoff numpy decides. Per-frame path: ~4 µs cheaper than the numpy expression.
+    """
+    sx, sy, sz = hist[0]
+    for i in range(1, k):
+        r = hist[i]
+        sx += r[0]
+        sy += r[1]
+        sz += r[2]
+    x, y, z = p
+    n = k + 1
+    dx, dy, dz = x - (sx + x) / n, y - (sy + y) / n, z - (sz + z) / n
+    v = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if abs(v - cutoff) > _RECHECK_MARGIN * cutoff:
+        return v >= cutoff
+    d = np.array([dx, dy, dz])
+    return math.sqrt(float(d @ d)) >= cutoff
+
+
 class _Track:
     """Filter state of one hand side."""
 
     __slots__ = ("hand_id", "hist", "n", "head", "last_t", "drops", "x", "dx", "carp")
 
     def __init__(self, window: int):
-        self.hist = np.zeros((max(window - 1, 1), 3))
+        self.hist: list = [None] * max(window - 1, 1)  # ring of palm positions, [x, y, z] m each
         self.reset(None)
 
     def reset(self, hand_id) -> None:
@@ -150,11 +179,11 @@ class _Track:
         self.dx = None
         self.carp = False
 
-    def push(self, p: np.ndarray, t: float) -> None:
-        if self.hist.shape[0]:
-            self.hist[self.head] = p
-            self.head = (self.head + 1) % self.hist.shape[0]
-            self.n = min(self.n + 1, self.hist.shape[0])
+    def push(self, p: list, t: float) -> None:
+        hist = self.hist
+        hist[self.head] = p
+        self.head = (self.head + 1) % len(hist)
+        self.n = min(self.n + 1, len(hist))
         self.last_t = t
         self.drops = 0
 
@@ -199,21 +228,16 @@ class FrameFilter:
                 tr = self._tracks[h.side] = _Track(cfg.window)
             if tr.hand_id != h.hand_id or (tr.last_t is not None and t - tr.last_t > cfg.max_gap_s):
                 tr.reset(h.hand_id)
-            p = h.palm_position
-            if cfg.velocity_cutoff and tr.n and self._hist_len:
-                k = tr.n
-                mean = (tr.hist[:k].sum(axis=0) + p) / (k + 1)
-                d = p - mean
-                v = math.sqrt(float(d @ d))
-                if v >= cfg.v_cutoff_m:
-                    if tr.drops < cfg.max_consecutive_drops:
-                        tr.drops += 1
-                        self.dropped["velocity_cutoff"] = self.dropped.get("velocity_cutoff", 0) + 1
-                        self.dropped_by_side[h.side] = self.dropped_by_side.get(h.side, 0) + 1
-                        changed = True
-                        continue
-                    tr.reset(h.hand_id)
-                    self.resets += 1
+            p = h.palm_position.tolist()
+            if cfg.velocity_cutoff and tr.n and self._hist_len and _exceeds(tr.hist, tr.n, p, cfg.v_cutoff_m):
+                if tr.drops < cfg.max_consecutive_drops:
+                    tr.drops += 1
+                    self.dropped["velocity_cutoff"] = self.dropped.get("velocity_cutoff", 0) + 1
+                    self.dropped_by_side[h.side] = self.dropped_by_side.get(h.side, 0) + 1
+                    changed = True
+                    continue
+                tr.reset(h.hand_id)
+                self.resets += 1
             if cfg.one_euro:
                 h = self._one_euro(tr, h, t)
                 changed = True

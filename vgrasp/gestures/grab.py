@@ -53,6 +53,15 @@ class State(str, Enum):
         return {"released": "S2", "gesture": "S1", "moving": "S3"}[self.value]
 
 
+def _record(cls, values: dict):
+    """A frozen, check-free record (:class:`HandState`, :class:`GestureStep`) made per frame without
+    its generated ``__init__``: one dict update instead of one ``object.__setattr__`` per field
+    (~1 µs less per GestureStep). ``values`` must name every field."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
 # ---------------------------------------------------------------------------------------------
 # values and thresholds
 # ---------------------------------------------------------------------------------------------
@@ -71,8 +80,10 @@ def _hand_values(hand: HandFrame) -> tuple[float, float]:
     tips = hand.joints[:, 3].tolist()
     cx, cy, cz = hand.palm_position.tolist()
     tx, ty, tz = tips[0]
-    gc = sum(math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) for x, y, z in tips) / 5.0
-    gp = sum(math.sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2) for x, y, z in tips[1:]) / 4.0
+    sqrt = math.sqrt
+    # sums of lists, not of generators (the same terms in the same order; cheaper per frame)
+    gc = sum([sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) for x, y, z in tips]) / 5.0
+    gp = sum([sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2) for x, y, z in tips[1:]]) / 4.0
     return gc, gp
 
 
@@ -324,6 +335,11 @@ class GraspFSM:
         return self._order[0] if self._order else None
 
     @property
+    def last_state(self) -> HandState | None:
+        """The newest hand state (the last of :attr:`history`), None before the first update."""
+        return self._last
+
+    @property
     def in_gesture(self) -> bool:
         return self.state is not State.RELEASED
 
@@ -360,27 +376,29 @@ class GraspFSM:
             sp = abs(g_p - prev.pinch_value) / dt
         pos = tuple(position.tolist()) if isinstance(position, np.ndarray) else tuple(float(v) for v in position)
         rot = tuple(rotation.tolist()) if isinstance(rotation, np.ndarray) else tuple(float(v) for v in rotation)
-        cur = HandState(t, g_c, g_p, sc, sp, pos, rot)
+        cur = _record(HandState, {"timestamp": t, "grab_value": g_c, "pinch_value": g_p, "grab_slope": sc,
+                                  "pinch_slope": sp, "position": pos, "rotation": rot})
 
         was_in = self.state is not State.RELEASED
         was_attached = self.state is State.MOVING
-        active_before = self.gesture
+        on, order, thresholds = self._on, self._order, self.thresholds
+        active_before = order[0] if order else None
         entered = None
         for name, v in (("grab", g_c), ("pinch", g_p)):
-            th = self.thresholds[name]
-            if not self._on[name] and v < th.grab_t:
-                self._on[name] = True
-                self._order.append(name)
-            elif self._on[name] and v >= th.release_t:
-                self._on[name] = False
-                self._order.remove(name)
+            if on[name]:
+                if v >= thresholds[name].release_t:
+                    on[name] = False
+                    order.remove(name)
+            elif v < thresholds[name].grab_t:
+                on[name] = True
+                order.append(name)
         left = False
         snap = None
         released = None
-        if self._order:
+        if order:
             if not was_in:
                 self.state = State.GESTURE
-                entered = self._order[0]
+                entered = order[0]
         elif was_in:
             left = True
             released = active_before
@@ -391,10 +409,12 @@ class GraspFSM:
                 )
         self.history.push(cur)
         self._last = cur
-        return GestureStep(
-            t, self.state, self.gesture, g_c, g_p, sc, sp, self._on["grab"], self._on["pinch"],
-            entered, left, was_attached, released, snap,
-        )
+        return _record(GestureStep, {
+            "timestamp": t, "state": self.state, "gesture": order[0] if order else None, "grab_value": g_c,
+            "pinch_value": g_p, "grab_slope": sc, "pinch_slope": sp, "grab_on": on["grab"], "pinch_on": on["pinch"],
+            "entered": entered, "left": left, "was_attached": was_attached, "released_gesture": released,
+            "snapback": snap,
+        })
 
 
 # ---------------------------------------------------------------------------------------------

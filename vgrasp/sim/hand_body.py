@@ -129,15 +129,57 @@ class HandBody:
                                              list(palm_position), childFrameOrientation=orn.tolist())
         self.faults = {k: 0 for k in FAULTS}
         self._checks = 0
-        self._rates = [0.0] * self.n_joints
+        self._max_rate = 0.0  # max |joint rate| (rad/s) of the latest joint read
         self._forces = [self.config.finger_max_torque_nm] * self.n_joints
         self._kp = [self.config.finger_position_gain] * self.n_joints
         self._kd = [self.config.finger_velocity_gain] * self.n_joints
         self._zero_rates = [0.0] * self.n_joints
-        self.target_position = np.array(palm_position, dtype=float)
+        self._palm_max_force = self.config.palm_max_force_n
+        lim = model.limits.reshape(self.n_joints, 2)
+        self._lower, self._upper = lim[:, 0].tolist(), lim[:, 1].tolist()
+        # The per-frame client calls, bound once: BulletClient.__getattr__ builds a new
+        # functools.partial on every attribute access (~0.8 µs each).
+        self._change_constraint = c.changeConstraint
+        self._set_motors = c.setJointMotorControlArray
+        self._base_pose = c.getBasePositionAndOrientation
+        self._base_velocity = c.getBaseVelocity
+        self._joint_states = c.getJointStates
+        # the targets as plain floats (what drive sends and check compares); target_position and
+        # target_angles build arrays from them when read
+        self._target_pos: list[float] = [float(v) for v in palm_position]
+        self._target_q: list[float] = [0.0] * self.n_joints if angles is None else self._clamped(angles)
+        self._target_arrays: tuple[np.ndarray, np.ndarray] | None = None
         self.target_orientation = orn
-        self.target_angles = np.zeros((5, 4)) if angles is None else model.clamp(angles)
         self.reset_to(palm_position, palm2world, self.target_angles)
+
+    @property
+    def target_position(self) -> np.ndarray:
+        """The palm's tracked target position ``(3,)`` m (of the latest :meth:`drive`)."""
+        return self._arrays()[0]
+
+    @property
+    def target_angles(self) -> np.ndarray:
+        """The joint targets ``(5, 4)`` rad of the latest :meth:`drive`, clamped to the limits."""
+        return self._arrays()[1]
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._target_arrays is None:
+            self._target_arrays = (np.array(self._target_pos, dtype=float),
+                                   np.array(self._target_q, dtype=float).reshape(5, 4))
+        return self._target_arrays
+
+    def _clamped(self, angles) -> list[float]:
+        """``model.clamp(angles)`` as 20 plain floats (row-major), the same values bit for bit.
+
+        Per-frame path: plain floats instead of ``np.clip`` (~2.5 µs). The rule is ``np.clip``'s:
+        ``max(a, lo)`` keeps ``a`` only when ``a > lo`` (or NaN), then ``min(., hi)`` keeps it only
+        when ``< hi`` (or NaN) — so ties and signed zeros come out as numpy's do.
+        """
+        a = np.asarray(angles, dtype=float)
+        if a.shape != (5, 4):  # broadcasting (or its error) exactly as model.clamp does it
+            return self.model.clamp(a).ravel().tolist()
+        return [lo if x <= lo else hi if x >= hi else x
+                for x, lo, hi in zip(a.ravel().tolist(), self._lower, self._upper)]
 
     # -- driving ---------------------------------------------------------------------------------
     def drive(self, palm_position, palm2world, angles, angle_rates=None, palm_quat=None) -> None:
@@ -145,30 +187,28 @@ class HandBody:
 
         ``palm_quat`` (x, y, z, w), when given, is ``palm2world`` as a quaternion (saves converting).
         """
-        c = self.sim.client
         orn = mat_to_quat(palm2world) if palm_quat is None else palm_quat
-        q = self.model.clamp(angles)
-        self.target_position = pos = np.asarray(palm_position, dtype=float)
-        self.target_orientation = orn
-        self.target_angles = q
         # plain Python floats: PyBullet converts them faster than numpy scalars (per-frame path)
-        c.changeConstraint(self.constraint, pos.tolist(), jointChildFrameOrientation=orn.tolist(),
-                           maxForce=self.config.palm_max_force_n)
+        pos = np.asarray(palm_position, dtype=float).tolist()
+        q = self._clamped(angles)
+        self._target_pos, self._target_q, self._target_arrays = pos, q, None
+        self.target_orientation = orn
+        self._change_constraint(self.constraint, pos, jointChildFrameOrientation=orn.tolist(),
+                                maxForce=self._palm_max_force)
         qd = self._zero_rates if angle_rates is None else np.ravel(angle_rates).tolist()
-        c.setJointMotorControlArray(self.body, self.joints, pybullet.POSITION_CONTROL,
-                                    targetPositions=q.ravel().tolist(), targetVelocities=qd,
-                                    forces=self._forces, positionGains=self._kp, velocityGains=self._kd)
+        # positional: targetPositions, targetVelocities, forces, positionGains, velocityGains
+        self._set_motors(self.body, self.joints, pybullet.POSITION_CONTROL, q, qd, self._forces, self._kp, self._kd)
 
     def reset_to(self, palm_position, palm2world, angles) -> None:
         """Teleport the hand to a pose (zero velocity) and make it the target."""
         c = self.sim.client
         orn = mat_to_quat(palm2world)
-        q = self.model.clamp(angles)
+        q = self._clamped(angles)
         c.resetBasePositionAndOrientation(self.body, list(palm_position), orn.tolist())
         c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
-        for j, a in zip(self.joints, q.ravel()):
-            c.resetJointState(self.body, j, float(a), 0.0)
-        self.drive(palm_position, palm2world, q)
+        for j, a in zip(self.joints, q):
+            c.resetJointState(self.body, j, a, 0.0)
+        self.drive(palm_position, palm2world, angles)
 
     # -- reading ---------------------------------------------------------------------------------
     def palm_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -195,23 +235,22 @@ class HandBody:
         # plain float checks: this runs after every frame's physics. The joints are read every
         # JOINT_CHECK_EVERY calls only: a fault in a joint reaches the base within ~10 steps
         # (SPEC §7), i.e. within the frames in between, and the base is checked every time.
-        c = self.sim.client
-        p, _ = c.getBasePositionAndOrientation(self.body)
-        v, w = c.getBaseVelocity(self.body)
+        p, _ = self._base_pose(self.body)
+        v, w = self._base_velocity(self.body)
         self._checks += 1
-        rates = self._rates
         if self._checks % JOINT_CHECK_EVERY == 0:
-            states = c.getJointStates(self.body, self.joints)
-            rates = self._rates = [s[1] for s in states]
+            states = self._joint_states(self.body, self.joints)
+            rates = [s[1] for s in states]
+            self._max_rate = max(map(abs, rates))  # the joint rates' share of the speed until the next read
             if not all(map(isfinite, (*(s[0] for s in states), *rates))):
                 return "non_finite"
         if not all(map(isfinite, (*p, *v, *w))):
             return "non_finite"
         # the fastest point of the hand: palm speed + spin and joint rates times a finger's reach
-        speed = hypot(*v) + (hypot(*w) + max(map(abs, rates))) * FINGER_REACH_M
+        speed = hypot(*v) + (hypot(*w) + self._max_rate) * FINGER_REACH_M
         if speed >= SPEED_CAP * SPEED_CAP_FRACTION:
             return "speed_cap"
-        t = self.target_position
+        t = self._target_pos
         if hypot(p[0] - t[0], p[1] - t[1], p[2] - t[2]) > self.config.far_from_target_m:
             return "far_from_target"
         return None
@@ -219,5 +258,5 @@ class HandBody:
     def recover(self, reason: str) -> None:
         """Count a fault and reset the hand to its current tracked target."""
         self.faults[reason] = self.faults.get(reason, 0) + 1
-        self._rates = [0.0] * self.n_joints
+        self._max_rate = 0.0
         self.reset_to(self.target_position, quat_to_mat(self.target_orientation), self.target_angles)
