@@ -61,7 +61,25 @@ def v6_by_file():
 
 def test_extension_is_built():
     """pip install builds it (setup.py); without it the per-frame targets of vgrasp bench are out of reach."""
-    assert accel.enabled(), "vgrasp._accel is not importable: was the package installed with pip install -e . ?"
+    assert accel.enabled(), accel.reason
+
+
+def test_a_stale_build_is_refused(tmp_path, monkeypatch):
+    """An extension built from another version of _accel.c is not used (editable installs)."""
+    import vgrasp.accel as mod
+
+    fake = tmp_path / "accel.py"
+    (tmp_path / "_accel.c").write_text("/* another version */\n")
+    monkeypatch.setattr(mod, "__file__", str(fake))
+    monkeypatch.setattr(mod, "_loaded", False)
+    monkeypatch.setattr(mod, "_module", None)
+    try:
+        assert mod.module() is None and "older than" in mod.reason
+    finally:
+        monkeypatch.undo()
+        mod._loaded = False
+        mod.reason = ""
+    assert mod.enabled()
 
 
 def test_layout_matches_the_python_side():

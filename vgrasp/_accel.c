@@ -646,5 +646,13 @@ PyMODINIT_FUNC PyInit__accel(void)
         Py_DECREF(m);
         return NULL;
     }
+#ifndef VGRASP_ACCEL_SOURCE_HASH
+#define VGRASP_ACCEL_SOURCE_HASH ""
+#endif
+    /* the hash of this file when it was built (setup.py), so a stale build can be recognised */
+    if (PyModule_AddStringConstant(m, "SOURCE_HASH", VGRASP_ACCEL_SOURCE_HASH) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
     return m;
 }

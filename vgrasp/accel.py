@@ -13,7 +13,9 @@ the extension could not be built; then :data:`ENABLED` is False either way).
 """
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 #: The environment variable that turns the compiled fast path off ("1", "true", "yes").
 PURE_ENV = "VGRASP_PURE"
@@ -24,13 +26,26 @@ PURE_ENV = "VGRASP_PURE"
 BORDER = 1e-9
 
 
+#: Why the fast path is not in use ("" when it is): set by :func:`module`.
+reason = ""
+
+
 def _load():
+    global reason
     if os.environ.get(PURE_ENV, "").strip().lower() in ("1", "true", "yes"):
+        reason = f"{PURE_ENV} is set"
         return None
     try:
         from . import _accel
-    except ImportError:
+    except ImportError as exc:
+        reason = f"vgrasp._accel was not built ({exc})"
         return None
+    source = Path(__file__).with_name("_accel.c")  # present in a source checkout / editable install
+    if source.is_file():
+        digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+        if digest != getattr(_accel, "SOURCE_HASH", ""):
+            reason = "vgrasp._accel is older than vgrasp/_accel.c: rebuild it with pip install -e ."
+            return None
     from .hand.model import DIRECT_MIN_COS, HINGE_EPS, HINGE_MIN_SIN
     from .leap.frame import PARALLEL_MAX, UNIT_TOLERANCE, ZERO_VECTOR
     from .leap.protocol import _INT_LIMIT

@@ -35,7 +35,9 @@ def run(args) -> int:
     print(f"ratio               {r['ratio']:9.3f}  (target ≤ 1.2)")
     print(f"real-time factor    {r['realtime_factor']:9.1f}× at 110 Hz tracking (target ≥ 10)")
     if not r["accelerated"]:
-        print("(compiled fast path not in use: VGRASP_PURE is set or vgrasp._accel was not built)")
+        from ..accel import reason
+
+        print(f"(compiled fast path not in use: {reason})")
     for k, v in r.items():
         if k not in ("frame_us", "raw_step_us", "ratio", "realtime_factor", "steps_per_frame", "accelerated"):
             print(f"{k:20s}{v}")
