@@ -7,6 +7,8 @@ advances the frame's substeps, the hand's health is checked, and the grasp engin
 contact read-out, rules, attach/release). The baseline is ``stepSimulation`` alone on the same
 scene with the same substeps: a second world built identically is driven to the same targets
 outside the timed region and only its steps are timed. ``ratio = frame_us / raw_step_us``.
+Setting up the session (building the hand body from the first frame: URDF load, constraint,
+motors) is outside the timed region in both: it happens once per session or hand id, not per frame.
 
 The motion is the scripted reach–grasp–lift–open of :mod:`vgrasp.operators.scripted` over a table
 with a ball (the demo scene), so contacts and the grip are part of the cost.
@@ -36,7 +38,7 @@ from .tracking import HandTracker
 TRACKING_HZ = 110.0
 #: Each measurement is repeated and the fastest repeat is reported: the minimum is the least
 #: disturbed by whatever else the machine runs.
-REPEATS = 3
+REPEATS = 5
 #: Times are this process's CPU time ("on one core"): another process competing for the cores
 #: then delays the benchmark without inflating its figures. Resolution is nanoseconds on Linux.
 _clock = time.process_time
@@ -97,6 +99,11 @@ def bench_frame() -> dict:
             stream = StreamValidator()
             flt = FrameFilter(FilterConfig())
             steps = []
+            # session set-up, not per-frame work: the hand body (URDF load, constraint, motors) is
+            # built from the first frame before the clock starts, as in the baseline below
+            first = parse_v6_frame(orjson.loads(texts[0]))[0]
+            for hand in first.hands:
+                tracker.body_for(hand)
             t0 = _clock()
             for text in texts:
                 frame = stream.accept(orjson.loads(text), parse_v6_frame)
