@@ -472,7 +472,7 @@ static double py_mod(double a, double b)
 
 static double wrap(double a) /* _wrap: to (-pi, pi] */
 {
-    return M_PI - py_mod(M_PI - a, 2 * M_PI);
+    return Py_MATH_PI - py_mod(Py_MATH_PI - a, 2 * Py_MATH_PI);
 }
 
 PyDoc_STRVAR(retarget_doc,
