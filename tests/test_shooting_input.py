@@ -141,7 +141,7 @@ def test_live_replay_server_drives_the_task_like_the_file():
     path = recording("grab.json.lz")
     cfg = ShootingConfig(subjects=1, shots=1, modes=("gesture",), grasp="none", max_operation_s=6.0)
     with ReplayServer(path, loop=True) as srv:
-        live = run_input_trial(cfg, HandInput("live", srv.url, connect_timeout_s=3.0))
+        live = run_input_trial(cfg, HandInput("live", srv.url, connect_timeout_s=3.0, calibration_frames=0))
     rec = run_input_trial(cfg, HandInput("recording", str(path)))
     ls, rs = live["shots"][0], rec["shots"][0]
     assert ls["fired"] and live["input"]["read"] > 0

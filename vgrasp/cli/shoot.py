@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
+from ..hand.calibrate import DEFAULT_CALIBRATION_FRAMES, MIN_FRAMES
 from ._common import print_json
 
 
@@ -31,11 +32,24 @@ def register(subparsers) -> None:
                           "--grasp engine (default) the recorded hand must close on it and the engine decide")
     src.add_argument("--live", metavar="URL", nargs="?", const="ws://127.0.0.1:6437/v6.json", default=None,
                      help="gesture mode driven by the live Leap service (WebSocket v6, default "
-                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; always a fresh run in --out")
+                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; always a fresh run in --out. "
+                          "The first --calibration-frames frames that show the hand are a warm-up: they calibrate "
+                          "the user's hand model (used for every hand id of that side) and are consumed, not "
+                          "played into the trials")
     p.add_argument("--hand", choices=("right", "left"), default=None,
-                   help="with --input/--live: the hand to follow (default: the stream's first hand)")
+                   help="with --input/--live: the hand to follow (default: the side of --hand-model, else the "
+                        "stream's first hand)")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="with --live: give up (exit 2) when no frame arrives for S seconds (default 10)")
+                   help="with --live: give up (exit 2) when no frame arrives for S seconds (default 10); the "
+                        "warm-up also gives up when S seconds of stream show no hand of the followed side")
+    p.add_argument("--calibration-frames", type=int, default=None, metavar="N",
+                   help=f"with --live: frames of the followed hand the warm-up calibrates from (default "
+                        f"{DEFAULT_CALIBRATION_FRAMES} = 1 s at 110 Hz; move the hand, open and close it); 0 = no "
+                        f"warm-up, the default hand model; otherwise at least {MIN_FRAMES}")
+    p.add_argument("--hand-model", metavar="FILE", default=None,
+                   help="with --input/--live: use this hand model JSON (as 'vgrasp calibrate REC --out DIR' "
+                        "writes) for the followed hand, e.g. calibrated once from a recording of the user: no "
+                        "warm-up (--live), no per-hand-id calibration (--input)")
     p.add_argument("--workers", type=int, default=None, help="local processes (0 = in-process)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument("--out", default="shoot-out", help="output folder (default ./shoot-out)")
@@ -62,7 +76,7 @@ def _config(args):
 
 def _hand_input(args, cfg):
     """The ``--input`` / ``--live`` source and the config it runs with (one subject, gesture mode)."""
-    from ..tasks.shooting_input import HandInput
+    from ..tasks.shooting_input import HandInput, load_hand_model
 
     if args.mode not in (None, "gesture"):
         raise InputError(f"--input/--live drive the gesture mode only, got --mode {args.mode}")
@@ -70,12 +84,42 @@ def _hand_input(args, cfg):
         raise InputError(f"--input/--live drive one subject (the recorded or live hand), got --subjects {args.subjects}")
     if args.live is not None and not args.connect_timeout > 0:
         raise InputError(f"--connect-timeout must be > 0 s, got {args.connect_timeout}")
+    if args.calibration_frames is not None and args.live is None:
+        raise InputError(f"--calibration-frames is for --live (a recording is calibrated per hand id from the "
+                         f"whole file), got --calibration-frames {args.calibration_frames} with --input")
+    if args.calibration_frames not in (None, 0) and args.hand_model is not None:
+        raise InputError(f"--calibration-frames {args.calibration_frames} and --hand-model exclude each other "
+                         f"(a given hand model needs no warm-up)")
     kind, source = ("live", args.live) if args.live is not None else ("recording", args.input)
+    frames = DEFAULT_CALIBRATION_FRAMES if args.calibration_frames is None else args.calibration_frames
     try:
-        spec = HandInput(kind, source, args.hand, connect_timeout_s=args.connect_timeout)
+        spec = HandInput(kind, source, args.hand, connect_timeout_s=args.connect_timeout,
+                         calibration_frames=frames, hand_model=args.hand_model)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(str(exc).replace("calibration_frames", "--calibration-frames")) from None
+    if spec.hand_model is not None:  # a bad file fails before the run store is touched
+        load_hand_model(spec.hand_model, spec.side)
     return spec, replace(cfg, subjects=1, modes=("gesture",))
+
+
+def _calibration_notice(quiet: bool):
+    """The live warm-up's prompts, on stderr when it is a terminal (like the progress bars) and not --json:
+    an error stays the one line on stderr."""
+    if quiet or not sys.stderr.isatty():
+        return None
+
+    def notice(phase: str, info: dict) -> None:
+        if phase == "start":
+            print(f"calibrating the {info['side']} hand from its next {info['frames']} frames: hold it over the "
+                  f"device, open and close it", file=sys.stderr)
+        elif info["model"] == "calibrated":
+            print(f"calibrated: thumb metacarpal m = {info['thumb_metacarpal_mm']:.2f} mm from {info['frames']} "
+                  f"frames (hand ids {info['hand_ids']})", file=sys.stderr)
+        elif info["model"] == "default":
+            print(f"using the default hand model (m = {info['thumb_metacarpal_mm']:.2f} mm): {info['reason']}",
+                  file=sys.stderr)
+
+    return notice
 
 
 def _run_input(args, cfg, spec, out: Path):
@@ -90,7 +134,7 @@ def _run_input(args, cfg, spec, out: Path):
         if key in store.done_keys():
             return store.results()
         t0 = time.time()
-        result = run_input_trial(cfg, spec)
+        result = run_input_trial(cfg, spec, on_calibration=_calibration_notice(args.json))
         store.put(key, result, started_at=t0)
         return store.results()
 
@@ -103,6 +147,10 @@ def run(args) -> int:
     out = Path(args.out)
     if args.input is not None or args.live is not None:
         spec, cfg = _hand_input(args, cfg)
+    elif args.hand_model is not None or args.calibration_frames is not None:
+        raise InputError("--hand-model and --calibration-frames need --input FILE or --live [URL] "
+                         "(the simulated operators have no tracked hand)")
+    if args.input is not None or args.live is not None:
         t0 = time.perf_counter()
         results = _run_input(args, cfg, spec, out)
         return _report(args, out, results, time.perf_counter() - t0)
@@ -115,6 +163,11 @@ def run(args) -> int:
         run_tasks(store, tasks, executor, progress=update)
         results = store.results()
     return _report(args, out, results, time.perf_counter() - t0)
+
+
+#: How the human report names a calibration's ``model``.
+_MODEL_WORDS = {"calibrated": "calibrated from the live warm-up", "default": "the default hand",
+                "file": "from --hand-model", "per_hand_id": "calibrated per hand id from the recording"}
 
 
 def _report(args, out: Path, results, wall: float) -> int:
@@ -143,5 +196,9 @@ def _report(args, out: Path, results, wall: float) -> int:
             fired = sum(bool(s.get("fired")) for s in ops)
             print(f"input {info['kind']} {info['source']} ({info['side']} hand): gun held in {grasped}/{len(ops)} "
                   f"operations, fired in {fired}/{len(ops)} (no shot = ring 0 at max_operation_s)")
+            cal = info.get("calibration")
+            if cal:
+                print(f"hand model: {_MODEL_WORDS.get(cal['model'], cal['model'])}, thumb metacarpal m = "
+                      f"{cal['thumb_metacarpal_mm']:.2f} mm" + (f" ({cal['reason']})" if cal.get("reason") else ""))
         print(f"outputs in {out}  (realtime factor {rtf:.1f}x)")
     return 0

@@ -43,6 +43,12 @@ DEFAULT_MIDDLE_LENGTH = 0.0832  # m, middle finger L1+L2+L3 of the shared record
 PALM_HALF_THICKNESS = 0.012
 #: Fewest frames a calibration accepts.
 MIN_FRAMES = 5
+#: Frames of a live warm-up calibration by default (``vgrasp shoot --live``, ``HandInput.calibration_frames``):
+#: one second of a Leap's 110 Hz stream, a short wait. Measured on every shared recording (docs/shooting.md):
+#: the first 110 frames of a hand id give bone lengths within 0.1 µm of its whole-file calibration and the
+#: same kinematic error over the whole file (median 0.0005 mm, p95 ≤ 0.006 mm; the default model: up to
+#: 4.1 / 15.1 mm); 20 frames already fix the lengths but leave more abduction axes to the default.
+DEFAULT_CALIBRATION_FRAMES = 110
 
 
 @dataclass(frozen=True)

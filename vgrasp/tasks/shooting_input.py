@@ -11,7 +11,15 @@ other, over any time-stamped stream of validated frames:
   :class:`~vgrasp.leap.live.ReplayServer` with ``loop=True``), the hand models calibrated per
   ``(side, hand_id)`` from the whole file (:func:`vgrasp.replay.calibrate_all`);
 * the **live service** (:class:`~vgrasp.leap.live.LiveLeap`), paced by the arriving frames (so the trial
-  runs in real time), with the side's default hand model (no offline calibration is possible).
+  runs in real time). Its hand model comes from a **warm-up**: the first ``calibration_frames`` frames
+  that show the followed hand are consumed (not replayed into trials) and calibrated into one model for
+  that side (:func:`warmup_hands`, :func:`warmup_model`), used for every hand id of the side for the
+  rest of the session — Leap refits (new hand ids) do not change the user. ``calibration_frames = 0``
+  keeps the side's default model.
+
+Either kind may instead take a **model file** (``hand_model``, as ``vgrasp calibrate FILE --out DIR``
+writes it; :func:`load_hand_model`): it is used for every hand of the followed side, no warm-up, no
+per-hand-id calibration.
 
 Time and placement
 ------------------
@@ -41,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..hand.calibrate import DEFAULT_CALIBRATION_FRAMES, MIN_FRAMES
 from ..leap.frame import Frame, HandFrame
 from .shooting import (
     ArmScene,
@@ -203,21 +212,30 @@ class StreamHand:
         return place(hand, *self._X)
 
 
-# --- the input spec and the trial ---------------------------------------------------------------------------
+# --- the input spec ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HandInput:
     """Where the gesture mode's hand comes from.
 
     kind : "recording" (``source`` = a file path) or "live" (``source`` = ``ws://HOST:PORT/v6.json``).
-    side : the hand followed; None = the side of the stream's first hand.
+    side : the hand followed; None = the side of ``hand_model`` when given, else of the stream's first hand.
     connect_timeout_s : live only: give up when no frame arrives for this long (s) — the
-        :class:`~vgrasp.leap.live.LiveLeap` rule (SPEC §8 default 10 s).
+        :class:`~vgrasp.leap.live.LiveLeap` rule (SPEC §8 default 10 s); the warm-up also gives up when
+        the stream shows no hand of the followed side for this long (stream time).
+    calibration_frames : live only: frames of the followed hand consumed by the warm-up calibration
+        (default :data:`vgrasp.hand.calibrate.DEFAULT_CALIBRATION_FRAMES`); 0 = none, the side's default
+        model; otherwise at least :data:`vgrasp.hand.calibrate.MIN_FRAMES`. Ignored with ``hand_model``
+        and for a recording (which is calibrated per hand id from the whole file).
+    hand_model : path of a hand model JSON (``vgrasp calibrate FILE --out DIR``) used for the followed
+        side instead of any calibration; None = calibrate.
     """
 
     kind: str
     source: str
     side: str | None = None
     connect_timeout_s: float = 10.0
+    calibration_frames: int = DEFAULT_CALIBRATION_FRAMES
+    hand_model: str | None = None
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -229,12 +247,127 @@ class HandInput:
         v = self.connect_timeout_s
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
             raise ValueError(f"connect_timeout_s must be a positive number, got {v!r}")
+        n = self.calibration_frames
+        if isinstance(n, bool) or not isinstance(n, int) or not (n == 0 or n >= MIN_FRAMES):
+            raise ValueError(f"calibration_frames must be 0 (no calibration, the default hand model) or an "
+                             f"integer >= {MIN_FRAMES} (the fewest frames a calibration accepts), got {n!r}")
+        if self.hand_model is not None and (not isinstance(self.hand_model, str) or not self.hand_model):
+            raise ValueError(f"hand_model must be a non-empty path or None, got {self.hand_model!r}")
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "source": self.source, "side": self.side,
-                "connect_timeout_s": float(self.connect_timeout_s)}
+        """The spec as JSON (a run's manifest): the keys that change results only — ``calibration_frames``
+        for a live source, ``hand_model`` when given (so a recording run's manifest is what it was)."""
+        d = {"kind": self.kind, "source": self.source, "side": self.side,
+             "connect_timeout_s": float(self.connect_timeout_s)}
+        if self.kind == "live":
+            d["calibration_frames"] = self.calibration_frames
+        if self.hand_model is not None:
+            d["hand_model"] = self.hand_model
+        return d
 
 
+# --- hand models: a file, the live warm-up --------------------------------------------------------------
+def load_hand_model(path: str, side: str | None = None):
+    """The :class:`~vgrasp.hand.HandModel` stored at ``path`` (``HandModel.save`` / ``vgrasp calibrate``).
+
+    Raises
+    ------
+    InputError
+        One line naming the file: unreadable, not a valid hand model, or (``side`` given) the other side.
+    """
+    from ..hand import HandModel
+
+    try:
+        model = HandModel.load(path)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the hand model ({exc.strerror or type(exc).__name__})") from None
+    except KeyError as exc:
+        raise InputError(f"{path}: not a valid vgrasp hand model (missing key {exc})") from None
+    except (ValueError, TypeError, IndexError, AttributeError, RecursionError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        if not why.startswith("not a vgrasp hand model"):
+            why = f"not a valid vgrasp hand model ({why})"
+        raise InputError(f"{path}: {why}") from None
+    if side is not None and model.side != side:
+        raise InputError(f"{path}: a {model.side} hand model, but the followed hand is {side} "
+                         f"(follow --hand {model.side}, or give a {side} hand model)")
+    return model
+
+
+def warmup_hands(frames: Iterator[Frame], side: str, n: int, *, timeout_s: float) -> tuple[list[HandFrame], int]:
+    """Take frames from ``frames`` until ``n`` of them showed ``side``'s hand (those are consumed).
+
+    Returns
+    -------
+    hands : list of ``n`` :class:`~vgrasp.leap.frame.HandFrame` (any hand ids), in stream order.
+    skipped : frames taken that had no ``side`` hand.
+
+    Raises
+    ------
+    InputError
+        The stream ended, or its time advanced by more than ``timeout_s`` (s) without a ``side`` hand; an
+        ``InputError`` of the stream itself (e.g. :class:`~vgrasp.leap.live.LeapConnectionError`, no frame
+        for the connect timeout) is raised again as the same type, its message saying it was the warm-up.
+    """
+    hands: list[HandFrame] = []
+    skipped = 0
+    t_last = None
+    while len(hands) < n:
+        try:
+            f = next(frames, None)
+        except InputError as exc:
+            raise type(exc)(f"{exc}, during the hand calibration warm-up ({len(hands)} of {n} frames)") from None
+        if f is None:
+            raise InputError(f"the live stream ended during the hand calibration warm-up "
+                             f"({len(hands)} of {n} frames of the {side} hand)")
+        if t_last is None:
+            t_last = f.timestamp
+        h = f.hand(side)
+        if h is None:
+            skipped += 1
+            if f.timestamp - t_last > timeout_s:
+                raise InputError(f"no {side} hand in the live stream for {timeout_s:g} s during the hand "
+                                 f"calibration warm-up ({len(hands)} of {n} frames)")
+            continue
+        hands.append(h)
+        t_last = f.timestamp
+    return hands, skipped
+
+
+def warmup_model(hands, default) -> tuple[object, dict]:
+    """One model of ``hands``' side calibrated from them all (``calibrate(hands, default)``; the hand ids
+    may differ — a device refit, the same user), or ``default`` when calibration fails.
+
+    Returns
+    -------
+    model : HandModel
+    info : ``{"frames", "thumb_metacarpal_mm", "model": "calibrated" | "default", "hand_ids"}`` plus
+        ``"reason"`` (the calibration's ValueError) with the default.
+    """
+    from ..hand import calibrate
+
+    hands = list(hands)
+    ids = list(dict.fromkeys(h.hand_id for h in hands))
+    info = {"frames": len(hands), "hand_ids": ids}
+    try:
+        model, _ = calibrate(hands, default, name=f"{default.side}-live",
+                             source=f"live warm-up, {len(hands)} frames, hand ids {ids}")
+    except ValueError as exc:
+        return default, {**info, "thumb_metacarpal_mm": _mm(default.thumb_metacarpal), "model": "default",
+                         "reason": "calibration failed: " + " ".join(str(exc).split())}
+    return model, {**info, "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "calibrated"}
+
+
+def _mm(length_m: float) -> float:
+    """A length in mm for the run's JSON, at 1 nm (the resolution the calibration is compared at)."""
+    return round(float(length_m) * 1000.0, 6)
+
+
+def _file_info(model, path: str) -> dict:
+    return {"frames": 0, "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "file", "path": path}
+
+
+# --- the trial ----------------------------------------------------------------------------------------------
 def _first_side(frames, wanted: str | None) -> str:
     for f in frames:
         for h in f.hands:
@@ -243,72 +376,150 @@ def _first_side(frames, wanted: str | None) -> str:
     raise InputError(f"no {wanted} hand in the stream" if wanted else "no hand in the stream")
 
 
-def run_input_trial(config: ShootingConfig, hand_input: HandInput, *, on_tick=None, trace: list | None = None) -> dict:
+@dataclass
+class _Source:
+    """What a hand input gives the trial: the frame stream, the followed side, its model and the per-frame
+    model, the ``"input"`` info so far, and the open recording or live connection."""
+
+    frames: Iterable[Frame]
+    side: str
+    model: object
+    model_for: Callable[[HandFrame], object]
+    info: dict
+    rec: object = None
+    live: object = None
+    t_first: float | None = None  # live: the stream's first frame (s), where the warm-up began
+
+
+class _Defaults:
+    """The side's shipped default model, loaded once."""
+
+    def __init__(self):
+        self._m: dict = {}
+
+    def __call__(self, side: str):
+        from ..hand import default_hand
+
+        if side not in self._m:
+            self._m[side] = default_hand(side)
+        return self._m[side]
+
+
+def _recording_source(hand_input: HandInput) -> _Source:
+    from ..hand import group_hands
+    from ..leap.playback import read_recording
+    from ..replay import calibrate_all
+
+    given = None if hand_input.hand_model is None else load_hand_model(hand_input.hand_model, hand_input.side)
+    rec = read_recording(hand_input.source)
+    side = _first_side(rec.frames, hand_input.side or (given.side if given is not None else None))
+    default = _Defaults()
+    info = {"layout": rec.layout, "fps": round(float(rec.fps), 4), "duration_s": round(float(rec.duration_s), 6),
+            "frames": len(rec.frames)}
+    if given is not None:
+        info["calibration"] = _file_info(given, hand_input.hand_model)
+        return _Source(looped(rec.frames), side, given,
+                       lambda h: given if h.side == side else default(h.side), info, rec=rec)
+    models = calibrate_all(rec.frames)
+    counts = {k: len(v) for k, v in group_hands(rec.frames).items()}
+    model = next((m for (s, _), m in models.items() if s == side), default(side))
+    info["calibration"] = {
+        "frames": sum(c for (s, _), c in counts.items() if s == side),
+        "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "per_hand_id",
+        "per_hand": [{"side": s, "hand_id": hid, "frames": counts[(s, hid)],
+                      "thumb_metacarpal_mm": _mm(m.thumb_metacarpal)} for (s, hid), m in models.items()]}
+    return _Source(looped(rec.frames), side, model,
+                   lambda h: models.get((h.side, h.hand_id)) or default(h.side), info, rec=rec)
+
+
+def _live_source(hand_input: HandInput, on_calibration=None) -> _Source:
+    from ..leap.live import LiveLeap
+
+    given = None if hand_input.hand_model is None else load_hand_model(hand_input.hand_model, hand_input.side)
+    live = LiveLeap(hand_input.source, connect_timeout_s=hand_input.connect_timeout_s)
+    try:
+        stream = live.frames()
+        first = next(stream)  # raises LeapConnectionError (an InputError) when no service answers
+        side = hand_input.side or (given.side if given is not None else first.hands[0].side)
+        frames = _chain(first, stream)
+        default = _Defaults()
+        if given is not None:
+            model, calib = given, _file_info(given, hand_input.hand_model)
+        elif hand_input.calibration_frames == 0:
+            model = default(side)
+            calib = {"frames": 0, "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "default",
+                     "reason": "calibration_frames = 0 (no warm-up)"}
+        else:
+            n = hand_input.calibration_frames
+            if on_calibration is not None:
+                on_calibration("start", {"side": side, "frames": n})
+            hands, skipped = warmup_hands(frames, side, n, timeout_s=hand_input.connect_timeout_s)
+            model, calib = warmup_model(hands, default(side))
+            calib["skipped_frames"] = skipped
+        if on_calibration is not None:
+            on_calibration("done", dict(calib))
+    except BaseException:
+        live.close()
+        raise
+    return _Source(frames, side, model, lambda h: model if h.side == side else default(h.side),
+                   {"calibration": calib}, live=live, t_first=first.timestamp)
+
+
+def _chain(f0, it):
+    yield f0
+    yield from it
+
+
+def run_input_trial(config: ShootingConfig, hand_input: HandInput, *, on_tick=None, trace: list | None = None,
+                    on_calibration: Callable[[str, dict], None] | None = None) -> dict:
     """All ``config.shots`` operations of the gesture mode driven by a recorded or live hand.
 
     Returns :func:`~vgrasp.tasks.shooting.run_trial`'s dict (subject 0, mode "gesture", the same shot
-    records with the start offsets of subject 0) plus ``"input"``: ``{"kind", "source", "side", "hand_ids"}`` and,
-    for a recording, ``layout``, ``fps``, ``duration_s``, ``frames``, ``stream_end_s`` (recording time of
-    the last frame used, counted across laps) and ``laps`` (laps begun); live: ``read``, ``dropped``,
-    ``reconnects``. Per shot also ``fired`` (False: the operation timed out),
-    ``missing_ticks`` and ``waiting_ticks`` (:class:`StreamHand`).
+    records with the start offsets of subject 0) plus ``"input"``: ``{"kind", "source", "side", "hand_ids",
+    "calibration"}`` and, for a recording, ``layout``, ``fps``, ``duration_s``, ``frames``, ``stream_end_s``
+    (recording time of the last frame used, counted across laps) and ``laps`` (laps begun); live: ``read``,
+    ``dropped``, ``reconnects``. ``calibration`` = ``{"frames", "thumb_metacarpal_mm", "model"}`` with
+    ``model`` "calibrated" (live warm-up; also ``hand_ids``, ``skipped_frames``), "default" (also
+    ``reason``), "file" (``hand_model``; also ``path``) or "per_hand_id" (a recording; also ``per_hand``);
+    live also ``warmup_s``: stream time from the first frame to the first trial frame (s) — what the
+    warm-up consumed.
+    Per shot also ``fired`` (False: the operation timed out), ``missing_ticks`` and ``waiting_ticks``
+    (:class:`StreamHand`).
+
+    on_calibration : callable ``(phase, info)``, optional — live only: ``("start", {"side", "frames"})``
+        before the warm-up, ``("done", calibration)`` once the model is fixed (for a prompt to the user).
 
     Raises
     ------
     InputError
-        A bad recording file; no service answered / the live stream stopped (``LeapConnectionError``);
-        no hand of the wanted side.
+        A bad recording or hand model file; no service answered / the live stream stopped, also during the
+        warm-up (``LeapConnectionError``); no hand of the wanted side.
     """
-    from ..hand import default_hand
-
     t_wall = time.perf_counter()
-    info = {"kind": hand_input.kind, "source": hand_input.source}
-    live = None
     if hand_input.kind == "recording":
-        from ..leap.playback import read_recording
-        from ..replay import calibrate_all
-
-        rec = read_recording(hand_input.source)
-        side = _first_side(rec.frames, hand_input.side)
-        models = calibrate_all(rec.frames)
-        frames: Iterable[Frame] = looped(rec.frames)
-        info.update(layout=rec.layout, fps=round(float(rec.fps), 4), duration_s=round(float(rec.duration_s), 6),
-                    frames=len(rec.frames))
-
-        def model_for(h):
-            return models.get((h.side, h.hand_id)) or default_hand(h.side)
+        src = _recording_source(hand_input)
     else:
-        from ..leap.live import LiveLeap
-
-        live = LiveLeap(hand_input.source, connect_timeout_s=hand_input.connect_timeout_s)
-        stream = live.frames()
-        first = next(stream)  # raises LeapConnectionError (an InputError) when no service answers
-        side = hand_input.side
-        if side is None:
-            side = first.hands[0].side  # a validated frame has at least one hand
-        models = {}
-
-        def _chain(f0, it):
-            yield f0
-            yield from it
-
-        frames = _chain(first, stream)
-
-        def model_for(h):
-            return default_hand(h.side)
+        src = _live_source(hand_input, on_calibration)
+    info = {"kind": hand_input.kind, "source": hand_input.source, **src.info}
+    side, live, rec = src.side, src.live, src.rec
     hand_ids: list = []
 
     def model_for_logged(h):
         key = (h.side, h.hand_id)
         if key not in hand_ids:
             hand_ids.append(key)
-        return model_for(h)
+        return src.model_for(h)
 
-    source = StreamHand(frames, side, model_for_logged)
-    model = default_hand(side) if not models else next((m for (s, _), m in models.items() if s == side), default_hand(side))
+    source = StreamHand(src.frames, side, model_for_logged)
     offsets = start_offsets(config, 0)
-    arm = ArmScene(config)
     shots, sim_time = [], 0.0
+    trial_origin = None  # stream time of the first trial frame (s)
+    try:
+        arm = ArmScene(config)
+    except BaseException:
+        if live is not None:
+            live.close()
+        raise
     try:
         for i in range(config.shots):
             user_hook = _tick_hook(on_tick, i + 1, "gesture")
@@ -320,7 +531,10 @@ def run_input_trial(config: ShootingConfig, hand_input: HandInput, *, on_tick=No
                 if _user is not None:
                     _user(t, k, event, *a, **kw)
 
-            rec_ = _gesture_operation(config, arm, source, model, offsets[i], trace, hook, model_for=model_for_logged)
+            rec_ = _gesture_operation(config, arm, source, src.model, offsets[i], trace, hook,
+                                      model_for=model_for_logged)
+            if i == 0:
+                trial_origin = source.origin
             shots.append({"subject": 0, "mode": "gesture", "index": i + 1, **rec_, "fired": ends == ["shot"],
                           "missing_ticks": source.missing, "waiting_ticks": source.waiting})
             sim_time += rec_["time_s"]
@@ -330,7 +544,7 @@ def run_input_trial(config: ShootingConfig, hand_input: HandInput, *, on_tick=No
             live.close()
     info["side"] = side
     info["hand_ids"] = [hid for _, hid in hand_ids]
-    if hand_input.kind == "recording":
+    if rec is not None:
         used = source._current
         info["stream_end_s"] = None if used is None else round(float(used.timestamp - rec.frames[0].timestamp), 6)
         info["laps"] = None if used is None else int((used.timestamp - rec.frames[0].timestamp)
@@ -338,8 +552,10 @@ def run_input_trial(config: ShootingConfig, hand_input: HandInput, *, on_tick=No
     else:
         info.update(read=live.stream.read, dropped={k: int(v) for k, v in live.stream.dropped.items() if v},
                     reconnects=live.reconnects)
+        info["calibration"]["warmup_s"] = None if trial_origin is None else round(float(trial_origin - src.t_first), 6)
     return {"subject": 0, "mode": "gesture", "shots": shots, "sim_time_s": sim_time,
             "wall_s": time.perf_counter() - t_wall, "subject_params": {}, "input": info}
 
 
-__all__ = ["HandInput", "StreamHand", "looped", "place", "placement", "run_input_trial"]
+__all__ = ["DEFAULT_CALIBRATION_FRAMES", "HandInput", "StreamHand", "load_hand_model", "looped", "place",
+           "placement", "run_input_trial", "warmup_hands", "warmup_model"]
