@@ -185,6 +185,19 @@ def test_fast_path_agrees_with_the_reference_on_broken_frames(base_frames, data)
     assert outcome(protocol.parse_v6_frame, obj) == outcome(protocol._parse_v6_frame, obj)
 
 
+@pytest.mark.parametrize("key", ["palmPosition", "palmVelocity", "mcpPosition"])
+def test_signed_zeros_convert_alike(base_frames, key):
+    """Leap → world is a signed permutation applied exactly on both paths, so -0.0 stays -0.0
+    (a matrix product's ±0.0 terms would decide the sign by summation order)."""
+    import itertools
+
+    for vec in itertools.product([-0.0, 0.0, -1.5, 2.5], repeat=3):
+        obj = copy.deepcopy(base_frames[0])
+        target = obj["hands"][0] if key.startswith("palm") else obj["pointables"][1]
+        target[key] = list(vec)
+        assert outcome(protocol.parse_v6_frame, obj) == outcome(protocol._parse_v6_frame, obj), vec
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=3),
                     lambda kids: st.lists(kids, max_size=4) | st.dictionaries(

@@ -25,7 +25,8 @@
 #include <string.h>
 
 /* ---- constants from Python (configure) ---------------------------------------------------- */
-static double L2W[9];          /* LEAP2WORLD_ROT, row-major */
+static int L2W_AXES[3];        /* LEAP2WORLD_AXES: world axis i = L2W_SIGN[i] * leap axis L2W_AXES[i] */
+static double L2W_SIGN[3];     /* LEAP2WORLD_SIGN */
 static double MM_ = 0, US_ = 0; /* units */
 static double UNIT_TOL = 0, ZERO_VEC = 0, PARALLEL_MAX = 0, INT_LIMIT = 0, BORDER = 0;
 static double HINGE_MIN_SIN = 0, DIRECT_MIN_COS = 0, HINGE_EPS = 0;
@@ -102,13 +103,14 @@ static PyObject *get(PyObject *d, PyObject *key) /* borrowed or NULL; never sets
     return v;
 }
 
-/* world = L2W @ leap, optionally scaled (the same expression as ``rows @ LEAP2WORLD_ROT.T``) */
+/* leap -> world axes (the signed permutation of vgrasp.units), optionally scaled */
 static void to_world(const double *leap, double *world, double scale)
 {
-    for (int i = 0; i < 3; i++) {
-        double v = leap[0] * L2W[3 * i] + leap[1] * L2W[3 * i + 1] + leap[2] * L2W[3 * i + 2];
-        world[i] = scale == 1.0 ? v : v * scale;
-    }
+    double v[3];
+    for (int i = 0; i < 3; i++)
+        v[i] = leap[L2W_AXES[i]] * L2W_SIGN[i];
+    for (int i = 0; i < 3; i++)
+        world[i] = scale == 1.0 ? v[i] : v[i] * scale;
 }
 
 /* HandFrame's _unit: length within tolerance of 1 (and not near a threshold), then normalised */
@@ -579,33 +581,27 @@ static PyObject *retarget(PyObject *self, PyObject *args)
 /* ---- configuration --------------------------------------------------------------------------- */
 
 PyDoc_STRVAR(configure_doc,
-"configure(leap2world, mm, us, unit_tolerance, zero_vector, parallel_max, int_limit, border,\n"
-"          hinge_min_sin, direct_min_cos, hinge_eps) -> None\n\n"
+"configure(leap2world_axes, leap2world_sign, mm, us, unit_tolerance, zero_vector, parallel_max,\n"
+"          int_limit, border, hinge_min_sin, direct_min_cos, hinge_eps) -> None\n\n"
 "The constants, from the Python modules that define them (vgrasp.units, vgrasp.leap.frame,\n"
-"vgrasp.leap.protocol, vgrasp.hand.model). leap2world: 9 floats, row-major.");
+"vgrasp.leap.protocol, vgrasp.hand.model). leap2world: the signed permutation (3 ints, 3 floats).");
 
 static PyObject *configure(PyObject *self, PyObject *args)
 {
-    PyObject *rot;
-    if (!PyArg_ParseTuple(args, "Odddddddddd:configure", &rot, &MM_, &US_, &UNIT_TOL, &ZERO_VEC,
-                          &PARALLEL_MAX, &INT_LIMIT, &BORDER, &HINGE_MIN_SIN, &DIRECT_MIN_COS, &HINGE_EPS))
+    int ax[3];
+    double sg[3];
+    if (!PyArg_ParseTuple(args, "(iii)(ddd)dddddddddd:configure", &ax[0], &ax[1], &ax[2], &sg[0], &sg[1], &sg[2],
+                          &MM_, &US_, &UNIT_TOL, &ZERO_VEC, &PARALLEL_MAX, &INT_LIMIT, &BORDER, &HINGE_MIN_SIN,
+                          &DIRECT_MIN_COS, &HINGE_EPS))
         return NULL;
-    PyObject *seq = PySequence_Fast(rot, "leap2world must be a sequence of 9 floats");
-    if (seq == NULL)
-        return NULL;
-    if (PySequence_Fast_GET_SIZE(seq) != 9) {
-        Py_DECREF(seq);
-        PyErr_SetString(PyExc_ValueError, "leap2world must be a sequence of 9 floats");
-        return NULL;
-    }
-    for (int i = 0; i < 9; i++) {
-        L2W[i] = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
-        if (L2W[i] == -1.0 && PyErr_Occurred()) {
-            Py_DECREF(seq);
+    for (int i = 0; i < 3; i++) {
+        if (ax[i] < 0 || ax[i] > 2) {
+            PyErr_Format(PyExc_ValueError, "leap2world axes must be 0, 1 or 2, got %d", ax[i]);
             return NULL;
         }
+        L2W_AXES[i] = ax[i];
+        L2W_SIGN[i] = sg[i];
     }
-    Py_DECREF(seq);
     configured = 1;
     Py_RETURN_NONE;
 }

@@ -49,9 +49,9 @@ def _load():
     from .hand.model import DIRECT_MIN_COS, HINGE_EPS, HINGE_MIN_SIN
     from .leap.frame import PARALLEL_MAX, UNIT_TOLERANCE, ZERO_VECTOR
     from .leap.protocol import _INT_LIMIT
-    from .units import LEAP2WORLD_ROT, MM, US
+    from .units import LEAP2WORLD_AXES, LEAP2WORLD_SIGN, MM, US
 
-    _accel.configure([float(v) for v in LEAP2WORLD_ROT.ravel()], MM, US, UNIT_TOLERANCE, ZERO_VECTOR, PARALLEL_MAX,
+    _accel.configure(list(LEAP2WORLD_AXES), [float(v) for v in LEAP2WORLD_SIGN], MM, US, UNIT_TOLERANCE, ZERO_VECTOR, PARALLEL_MAX,
                      _INT_LIMIT, BORDER, HINGE_MIN_SIN, DIRECT_MIN_COS, HINGE_EPS)
     return _accel
 

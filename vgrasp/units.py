@@ -26,12 +26,19 @@ GRAVITY = 9.81  #: m/s², standard gravity (ISO 80000-3 rounds 9.80665; 9.81 is 
 
 #: Rotation taking Leap axes to world axes (a proper rotation, det = +1).
 LEAP2WORLD_ROT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+#: The same rotation as the signed permutation it is: world axis ``i`` = ``LEAP2WORLD_SIGN[i]`` ×
+#: Leap axis ``LEAP2WORLD_AXES[i]``. Applied this way the conversion is exact, signed zeros
+#: included (a matrix product adds ``±0.0`` terms whose sign depends on the BLAS kernel), so the
+#: Python and the compiled parsers (:mod:`vgrasp.accel`) give the same bits.
+LEAP2WORLD_AXES = tuple(int(i) for i in np.argmax(np.abs(LEAP2WORLD_ROT), axis=1))
+LEAP2WORLD_SIGN = np.array([LEAP2WORLD_ROT[i, j] for i, j in enumerate(LEAP2WORLD_AXES)])
+assert np.array_equal(np.abs(LEAP2WORLD_ROT).sum(axis=1), np.ones(3)), "LEAP2WORLD_ROT must be a signed permutation"
 
 
 def leap_vector_to_world(v) -> np.ndarray:
     """Rotate Leap-frame direction(s) ``(..., 3)`` into world axes (no scaling)."""
     v = np.asarray(v, dtype=float)
-    return v @ LEAP2WORLD_ROT.T
+    return v[..., LEAP2WORLD_AXES] * LEAP2WORLD_SIGN
 
 
 def leap_point_to_world(p_mm) -> np.ndarray:

@@ -13,7 +13,7 @@ from typing import Iterable
 
 import numpy as np
 
-from ..units import (FINGERS, LEAP2WORLD_ROT, MM, US, leap_point_to_world, leap_vector_to_world, mat_to_quat,
+from ..units import (FINGERS, LEAP2WORLD_AXES, LEAP2WORLD_SIGN, MM, US, leap_point_to_world, leap_vector_to_world, mat_to_quat,
                      palm_basis)
 
 #: Why a frame (or a hand in it) was dropped. Readers and filters count drops under these keys.
@@ -238,7 +238,7 @@ class HandFrame:
             bad = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
             name = ("palm_position", "palm_normal", "palm_direction", "palm_velocity")[bad] if bad < 4 else "joints"
             raise FrameError("non_finite", f"{name} has non-finite values")
-        w = rows @ LEAP2WORLD_ROT.T
+        w = rows[:, LEAP2WORLD_AXES] * LEAP2WORLD_SIGN  # = rows @ LEAP2WORLD_ROT.T, exactly (units.py)
         w[[0, 3]] *= MM
         w[4:] *= MM
         w.setflags(write=False)
