@@ -1,4 +1,5 @@
-"""The tabletop task of seed 000 (issue 6 part 3): determinism, an easy success, a misrecognition, the CLI."""
+"""The tabletop task of seed 000 (issue 6 part 3): determinism, an easy success, a misrecognition, the CLI,
+and the object layer: the shipped pepper shaker (or any object) loaded with its own mass, friction and geometry."""
 from __future__ import annotations
 
 import csv
@@ -7,9 +8,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import trimesh
 
 from vgrasp.assess import assess, read_trials_csv
 from vgrasp.cli import main
+from vgrasp.objects import SHIPPED_DIR, resolve_object
 from vgrasp.operators.tabletop_operator import NOISELESS, OperatorNoise
 from vgrasp.sim.world import Sim
 from vgrasp.tasks.tabletop import (
@@ -17,7 +20,9 @@ from vgrasp.tasks.tabletop import (
     DIRECTIONS,
     KeyPose,
     TabletopConfig,
+    TabletopScene,
     TrialSpec,
+    object_fit,
     run_trial,
     task_script,
     trial_seed,
@@ -55,17 +60,23 @@ def test_grasp_error_is_the_physical_shift(msim):
     """An operator 10 mm off along the closing axis (world +y for PR) makes the shaker shift ≈ +10 mm."""
     off = np.asarray(DIRECTIONS["forward"]) * 0.010
     script = tuple(KeyPose(k.gesture, tuple(np.asarray(k.tcp) + (off if i < 2 else 0)), k.expect, k.new_place)
-                   for i, k in enumerate(task_script(EXACT)))
+                   for i, k in enumerate(task_script(EXACT, object_fit(EXACT))))
     r = run_trial(TrialSpec("demonstration", 0, 1, EXACT, NOISELESS, script=script), msim)
     assert 7.0 < r.e < 13.0
 
 
 def test_wrong_gesture_is_a_misrecognition(msim):
     """The hand opens (PR) right after the grasp: the recogniser issues release-right, which the operator
-    did not intend; the shaker is left behind and the cause is 'misrecognition'."""
+    did not intend; the shaker is left behind and the cause is 'misrecognition'.
+
+    After the undesired release the operator lifts the open hand clear of the shaker (its height from its
+    bounding box) before going to the tray: a straight move from where it was released would push the
+    shaker along between the open jaws."""
     cfg = replace(EXACT, max_recoveries=0)
-    pre, grasp, tray_rg, release = task_script(cfg)
-    script = (pre, grasp, KeyPose("PR", grasp.tcp, None, new_place=False),
+    fit = object_fit(cfg)
+    pre, grasp, tray_rg, release = task_script(cfg, fit)
+    above = tuple(np.asarray(grasp.tcp) + [0.0, 0.0, fit.size[2] + cfg.lift_m])
+    script = (pre, grasp, KeyPose("PR", grasp.tcp, None, new_place=False), KeyPose("PR", above, None),
               KeyPose("PR", tray_rg.tcp, None), KeyPose("RG", tray_rg.tcp, None, new_place=False), release)
     r = run_trial(TrialSpec("teleoperation", 0, 1, cfg, NOISELESS, script=script), msim)
     assert r.s == 0
@@ -84,6 +95,7 @@ def test_cli_csv_feeds_assess(tmp_path, capsys):
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["modes"]) == {"demonstration", "teleoperation", "semi-teleoperation"}
+    assert out["object"]["name"] == "pepper_shaker" and out["object"]["material"] == "beech"
     with open(tmp_path / "trials.csv") as fh:
         header = next(csv.reader(fh))
     assert header[:4] == ["mode", "t", "e", "s"]
@@ -101,6 +113,74 @@ def test_bad_input_is_one_line(capsys):
     assert main(["tabletop", "--trials", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--trials" in err[0]
+    assert main(["tabletop", "--trials", "2", "--object", "no_such_object"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_object" in err[0]
+
+
+def test_scene_loads_the_shipped_shaker_spec(msim):
+    """The default object is objects/pepper_shaker.toml through the object layer: mass = density × mesh
+    volume, lateral friction = the material's, standing on the table at its lowest vertex."""
+    assert DEFAULT_TABLETOP.object_name == "pepper_shaker"
+    spec = resolve_object("pepper_shaker")
+    mesh = trimesh.load(SHIPPED_DIR / spec.mesh.name, force="mesh")
+    msim.reset()
+    scene = TabletopScene(msim, DEFAULT_TABLETOP)
+    mass, friction = msim.client.getDynamicsInfo(scene.shaker, -1)[:2]
+    assert mass == pytest.approx(spec.material.density * mesh.volume, rel=1e-6)
+    assert friction == pytest.approx(spec.material.friction)
+    assert scene.fit.bounds == pytest.approx(mesh.bounds, abs=1e-9)  # the spec's own extents
+    # settled upright on the table (the object frame's z, not PyBullet's principal-axes frame)
+    assert scene.shaker_standing() is not None
+    assert scene.body.lowest_z() == pytest.approx(DEFAULT_TABLETOP.table_top_z, abs=2e-3)
+    centre = scene.shaker_position()
+    assert centre[:2] == pytest.approx(DEFAULT_TABLETOP.shaker_xy, abs=1e-3)
+    assert centre[2] - DEFAULT_TABLETOP.table_top_z == pytest.approx(mesh.extents[2] / 2, abs=2e-3)
+
+
+def _jar(tmp_path, radius=0.015, height=0.05) -> str:
+    """A short spice jar (a user mesh, default ABS material): not the pepper shaker's size."""
+    m = trimesh.creation.cylinder(radius=radius, height=height, sections=32)
+    m.apply_translation([0.0, 0.0, height / 2])
+    path = tmp_path / f"jar_{height * 1e3:.0f}mm.stl"
+    m.export(path)
+    return str(path)
+
+
+def test_script_heights_follow_the_objects_geometry(tmp_path, monkeypatch):
+    monkeypatch.setenv("VGRASP_CACHE", str(tmp_path / "cache"))
+    shaker_h = float(trimesh.load(SHIPPED_DIR / "pepper_shaker.obj").extents[2])
+    jar = _jar(tmp_path, height=0.05)
+    # (object, its height, where the jaws close above its bottom)
+    cases = (("pepper_shaker", shaker_h, shaker_h / 2), (_jar(tmp_path, height=0.2), 0.2, 0.1),
+             (jar, 0.05, DEFAULT_TABLETOP.min_grasp_height_m))  # the jar's centre is below the fingers' reach
+    for name, h, g in cases:
+        cfg = replace(DEFAULT_TABLETOP, object_name=name)
+        fit = object_fit(cfg)
+        assert fit.size[2] == pytest.approx(h)
+        pre, grasp, over_tray, release = task_script(cfg, fit)
+        assert pre.tcp[2] - cfg.table_top_z == pytest.approx(g, abs=1e-6)
+        assert over_tray.tcp[2] == pytest.approx(cfg.table_top_z + cfg.tray_floor_m + g + cfg.release_clearance_m)
+        assert pre.tcp[0] == pytest.approx(cfg.shaker_xy[0] - cfg.approach_m)
+        assert grasp.tcp == pre.tcp and release.tcp == over_tray.tcp  # the in-place gesture changes
+    # starting over from where the object stands: the same heights above it
+    fit = object_fit(jar)
+    here = np.array([0.05, -0.02, DEFAULT_TABLETOP.table_top_z + 0.025])
+    assert task_script(DEFAULT_TABLETOP, fit, here)[0].tcp == pytest.approx(
+        (0.05 - DEFAULT_TABLETOP.approach_m, -0.02, DEFAULT_TABLETOP.table_top_z + DEFAULT_TABLETOP.min_grasp_height_m))
+
+
+def test_another_object_is_grasped_and_placed(msim, tmp_path, monkeypatch):
+    """A 50-mm jar (about half the shaker's height, a user mesh with the default material) is grasped and
+    placed on the tray. Grasped at its box centre (25 mm) the finger links would scrape the table and
+    knock it in the jaws: the reason for ``min_grasp_height_m``."""
+    monkeypatch.setenv("VGRASP_CACHE", str(tmp_path / "cache"))
+    cfg = replace(EXACT, object_name=_jar(tmp_path))
+    r = run_trial(TrialSpec("demonstration", 0, 1, cfg, NOISELESS), msim)
+    assert r.grasped and r.s == 1 and r.cause is None
+    assert abs(r.e) < 5.0
+    low = run_trial(TrialSpec("demonstration", 0, 1, replace(cfg, min_grasp_height_m=0.001), NOISELESS), msim)
+    assert abs(low.e) > 10.0
 
 
 def test_config_validation():

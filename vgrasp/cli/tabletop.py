@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from ..assess import AssessOptions, Trial, assess
@@ -14,6 +15,7 @@ from ..tasks.tabletop import (
     DEFAULT_TABLETOP,
     MODES,
     TabletopConfig,
+    object_fit,
     run_trials,
     summarise,
 )
@@ -27,16 +29,21 @@ CSV_COLUMNS = ("mode", "t", "e", "s", "cause", "trial", "seed", "grasped", "oper
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "tabletop",
-        help="simulated tabletop pick-and-place in seed 000's control modes (PR2 gripper, pepper shaker, tray)",
+        help="simulated tabletop pick-and-place in seed 000's control modes (PR2 gripper, an object, tray)",
         description="Run headless trials of the tabletop task: a simulated operator (hand frames with tracking "
         "noise, occlusions and positioning error) drives a PR2 gripper through the gesture recogniser "
         "(Algorithm 1 + Table II) in demonstration, teleoperation and/or semi-teleoperation mode. Prints per "
         "mode the mean time, grasping error and success rate, and the entropy-weighted assessment when two or "
-        "more modes ran. Same seed, same results.",
+        "more modes ran. The object moved is the shipped pepper shaker unless --object (or the config's "
+        "object_name) names another one. Same seed, same results.",
     )
     p.add_argument("--mode", choices=MODES + ("all",), default="all", help="control mode (default: all three)")
     p.add_argument("--trials", type=int, default=20, help="trials per mode (default 20, as seed 000)")
     p.add_argument("--seed", type=int, default=0, help="run seed; per-trial seeds derive from it (default 0)")
+    p.add_argument("--object", metavar="NAME_OR_PATH",
+                   help="the object to move: a shipped name (pepper_shaker, box, ...), a spec TOML / mesh / URDF "
+                   "path or a pybullet_data name (default: the config's object_name, pepper_shaker); see "
+                   "docs/objects.md")
     p.add_argument("--config", metavar="TOML", help="TabletopConfig overrides (keys = field names)")
     p.add_argument("--noise", metavar="TOML", help="OperatorNoise overrides (keys = field names)")
     p.add_argument("--json", action="store_true", help="print one JSON object (per-mode means and the assessment)")
@@ -65,6 +72,12 @@ def run(args) -> int:
         noise = OperatorNoise.from_toml(args.noise) if args.noise else OperatorNoise()
     except (OSError, ValueError, TypeError) as exc:
         raise InputError(f"{args.noise}: {exc}") from None
+    if args.object is not None:
+        try:
+            config = replace(config, object_name=args.object)
+        except ValueError as exc:
+            raise InputError(f"--object: {exc}") from None
+    fit = object_fit(config)  # an unknown object or a bad mesh: InputError, before any trial runs
     modes = MODES if args.mode == "all" else (args.mode,)
     with progress("tabletop trials", enabled=not args.json) as bar:
         def update(i: int, n: int) -> None:
@@ -112,7 +125,7 @@ def run(args) -> int:
         except OSError as exc:
             raise InputError(f"{args.out}: cannot write outputs ({exc})") from None
     if args.json:
-        obj = {"seed": args.seed, "trials": args.trials, "modes": summary,
+        obj = {"seed": args.seed, "trials": args.trials, "object": fit.summary(), "modes": summary,
                "assessment": assessment.as_dict() if assessment is not None else None}
         if summary_warning:
             obj["warning"] = summary_warning
@@ -120,7 +133,9 @@ def run(args) -> int:
             obj["files"] = files
         print_json(obj)
         return 0
-    print(f"tabletop: {args.trials} trials per mode, seed {args.seed}")
+    size = " x ".join(f"{v:.0f}" for v in fit.summary()["size_mm"])
+    print(f"tabletop: {args.trials} trials per mode, seed {args.seed}, object {fit.name} ({size} mm, "
+          f"{fit.mass * 1e3:.0f} g, {fit.spec.material.name} mu {fit.spec.material.friction})")
     print(f"{'mode':<22}{'t mean s':>10}{'e mean mm':>11}{'|e| mm':>9}{'success':>9}  causes")
     for m, s in summary.items():
         causes = ", ".join(f"{c} {s['causes'][c]}" for c in CAUSES)

@@ -1,10 +1,17 @@
 """Seed 000's tabletop pick-and-place (§IV): a PR2 gripper moves a pepper shaker onto a tray.
 
-Scene (:class:`TabletopScene`): a static table, a pepper shaker (a primitive cylinder; the object
-library has no ``pepper_shaker`` spec yet), a tray (thin floor with low rims) and PyBullet's
-``pr2_gripper.urdf``: the free-floating gripper base is held by a fixed constraint with bounded force
-(:data:`TabletopConfig.gripper_max_force_n`), the two finger joints by bounded position motors at the
-URDF's velocity limit. Grasping is physical: the shaker is held by friction only.
+Scene (:class:`TabletopScene`): a static table, the object to move — by default the shipped
+``objects/pepper_shaker.toml``, any object :func:`vgrasp.objects.resolve_object` accepts via
+:attr:`TabletopConfig.object_name`, loaded through :func:`vgrasp.objects.load_object` (mass from the
+material's density, friction from the material, the content-hashed URDF cache) — a tray (thin floor
+with low rims) and PyBullet's ``pr2_gripper.urdf``: the free-floating gripper base is held by a fixed
+constraint with bounded force (:data:`TabletopConfig.gripper_max_force_n`), the two finger joints by
+bounded position motors at the URDF's velocity limit. Grasping is physical: the shaker is held by friction only.
+
+Where the operator grasps and releases comes from the object's own geometry (:class:`ObjectFit`: the
+processed mesh's bounding box): the jaws close around the box centre (no lower than
+``min_grasp_height_m``, where the fingers clear the table), the object stands with its lowest point on
+the table and is released with its bottom ``release_clearance_m`` above the tray floor.
 
 The gripper executes Table II step sequences (:func:`vgrasp.gestures.actions.action_steps`) as
 Cartesian moves of its tool centre point with minimum-jerk interpolation at ``gripper_speed_m_s``.
@@ -46,6 +53,14 @@ from ..gestures.actions import (
 )
 from ..gestures.poses import classify
 from ..hand import default_hand
+from ..objects import (
+    ObjectBody,
+    ObjectSpec,
+    PreparedObject,
+    load_object,
+    prepare_object,
+    resolve_object,
+)
 from ..operators.scripted import min_jerk
 from ..operators.tabletop_operator import HandStream, MotionTiming, OperatorNoise
 from ..sim.world import Sim, SimConfig
@@ -78,7 +93,8 @@ FINGER_JOINTS = (0, 2)
 #: replaced by this diagonal (a 0.1-kg, ~10-cm finger: m·L²/12 ≈ 1e-4 kg·m²).
 FINGER_INERTIA = (1e-4, 1e-4, 1e-4)
 BASE_INERTIA = (2e-3, 2e-3, 2e-3)  # 0.5-kg, 20-cm pole
-#: Small spinning / rolling friction so a toppled shaker does not roll forever (PyBullet's are 0 by default).
+#: Small spinning / rolling friction so a toppled shaker does not roll forever (``load_object`` sets 0, as
+#: PyBullet's default; the lateral friction and restitution stay the material's).
 SHAKER_SPINNING_FRICTION = 1e-3
 SHAKER_ROLLING_FRICTION = 1e-4
 #: Fingers are never judged "stopped" before this time (s): they start at rest.
@@ -96,11 +112,12 @@ class TabletopConfig:
     table_half: tuple[float, float, float] = (0.45, 0.45, 0.02)
     table_center_xy: tuple[float, float] = (0.0, 0.1)
     table_friction: float = 0.5  # wood-like (judgement)
-    shaker_radius_m: float = 0.015  # ~3 cm diameter (brief)
-    shaker_height_m: float = 0.09  # ~9 cm (brief)
-    shaker_mass_kg: float = 0.08  # a small glass shaker (judgement)
-    shaker_friction: float = 0.6  # pair coefficient with the gripper's 1.0 (SPEC §7: product rule)
-    shaker_xy: tuple[float, float] = (0.0, 0.0)  # "the initial positions have been marked in the table"
+    #: the object moved: a shipped spec name, a spec TOML / mesh / URDF path or a pybullet_data name
+    #: (vgrasp.objects.resolve_object); default the shipped pepper shaker of seed 000 Fig 4. Its mass
+    #: comes from its material's density, its friction (pair coefficient with the gripper's 1.0, SPEC §7
+    #: product rule) from its material, its grasp and release heights from its bounding box.
+    object_name: str = "pepper_shaker"
+    shaker_xy: tuple[float, float] = (0.0, 0.0)  # the object's footprint centre: "the initial positions have been marked in the table"
     tray_xy: tuple[float, float] = (0.0, 0.25)
     tray_half_xy: tuple[float, float] = (0.09, 0.09)
     tray_floor_m: float = 0.006  # floor thickness
@@ -123,11 +140,15 @@ class TabletopConfig:
     gripper_min_move_s: float = 0.3
     settle_s: float = 0.15  # after each move
     approach_m: float = 0.06  # Table II's short moves (move right / left / forward / backward / down)
+    #: lowest grasp height above the table (m) for the side grasp: the PR2 proximal finger links reach
+    #: 30.6 mm below the TCP (getAABB of pr2_gripper.urdf links 0 and 2, pointing sideways, open or
+    #: closed) + ~4 mm clearance (judgement). Objects whose bounding-box centre is lower are grasped here.
+    min_grasp_height_m: float = 0.035
     lift_m: float = 0.05  # Table II's "move up"
     # -- mapping (seed 000 eq 1, with an identity rotation: frames are already in world axes) -----
     map_scale: float = 1.0  # k of eq 1
     leap_ref: tuple[float, float, float] = (0.0, 0.0, 0.20)  # palm 20 cm above the sensor ...
-    robot_ref: tuple[float, float, float] = (-0.15, 0.0, 0.95)  # ... maps to this TCP position (m): the rest pose, 15 cm left of and 11 cm above the shaker top
+    robot_ref: tuple[float, float, float] = (-0.15, 0.0, 0.95)  # ... maps to this TCP position (m): the rest pose, 15 cm left of and 20 cm above the table top
     # -- operator ---------------------------------------------------------------------------------
     side: str = "right"
     #: the human's positioning error σ per axis (m) when the view is clear (demonstration: small
@@ -151,10 +172,12 @@ class TabletopConfig:
     tele_rate_hz: float = 20.0  # seed 000 §III-A teleoperation: 20 Hz recognition, 1 action/s
 
     def __post_init__(self):
-        pos = ("shaker_radius_m", "shaker_height_m", "shaker_mass_kg", "gripper_max_force_n", "finger_torque_nm",
+        if not (isinstance(self.object_name, str) and self.object_name.strip()):
+            raise ValueError(f"object_name must be a non-empty object name or path, got {self.object_name!r}")
+        pos = ("gripper_max_force_n", "finger_torque_nm",
                "finger_speed_rad_s", "open_rad", "close_timeout_s", "gripper_speed_m_s", "gripper_turn_rad_s",
                "gripper_min_move_s", "approach_m", "lift_m", "map_scale", "demo_rate_hz", "tele_rate_hz",
-               "max_wait_s", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m", "initial_settle_s")
+               "max_wait_s", "min_grasp_height_m", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m", "initial_settle_s")
         for name in pos:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -187,13 +210,31 @@ class TabletopConfig:
         return load(path, lambda d: cls(**known_keys(cls, d)), what="tabletop config")
 
     # derived positions ------------------------------------------------------------------------------
-    def shaker_center(self) -> np.ndarray:
-        return np.array([*self.shaker_xy, self.table_top_z + self.shaker_height_m / 2])
+    def shaker_center(self, fit: ObjectFit) -> np.ndarray:
+        """(3,) m: the object's bounding-box centre in world when it stands at its marked start position."""
+        return np.array([*self.shaker_xy, self.table_top_z + fit.centre_height])
 
-    def tray_release_tcp(self) -> np.ndarray:
-        """Where the operator wants the TCP to release: the shaker's bottom ``release_clearance_m`` above the tray floor."""
+    def grasp_height(self, fit: ObjectFit) -> float:
+        """m above the object's lowest point where the jaws close: its bounding-box centre, or
+        ``min_grasp_height_m`` when that is lower (the fingers would hit the table)."""
+        return max(fit.centre_height, self.min_grasp_height_m)
+
+    def grasp_point(self, fit: ObjectFit, shaker_center=None) -> np.ndarray:
+        """(3,) m in world: where the operator puts the TCP to grasp the upright object whose bounding-box
+        centre is ``shaker_center`` (default: at its marked start position)."""
+        centre = self.shaker_center(fit) if shaker_center is None else np.asarray(shaker_center, dtype=float)
+        return centre + np.array([0.0, 0.0, self.grasp_height(fit) - fit.centre_height])
+
+    def shaker_origin(self, fit: ObjectFit) -> np.ndarray:
+        """(3,) m: where the object frame goes so that its lowest point is on the table top and its
+        bounding-box centre over ``shaker_xy`` (object upright, identity orientation)."""
+        return self.shaker_center(fit) - fit.centre
+
+    def tray_release_tcp(self, fit: ObjectFit) -> np.ndarray:
+        """Where the operator wants the TCP to release: the object's bottom ``release_clearance_m`` above
+        the tray floor (the jaws hold it :meth:`grasp_height` above its bottom)."""
         return np.array([*self.tray_xy,
-                         self.table_top_z + self.tray_floor_m + self.shaker_height_m / 2 + self.release_clearance_m])
+                         self.table_top_z + self.tray_floor_m + self.grasp_height(fit) + self.release_clearance_m])
 
     def to_robot(self, palm) -> np.ndarray:
         """Eq 1 mapping: palm position (device space, world axes, m) → TCP target (m)."""
@@ -202,6 +243,76 @@ class TabletopConfig:
     def to_hand(self, tcp) -> np.ndarray:
         """Inverse of :meth:`to_robot`."""
         return np.asarray(self.leap_ref) + (np.asarray(tcp, dtype=float) - self.robot_ref) / self.map_scale
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectFit:
+    """What the task takes from the object's geometry: its processed mesh's bounding box.
+
+    spec
+        The resolved object.
+    bounds
+        (2, 3) m, the object-frame axis-aligned bounding box of the processed mesh (min, max).
+    mass
+        kg, density × volume (the cache entry's).
+    method
+        How its collision parts were made (``hull``, ``parts-file``, ...).
+    """
+
+    spec: ObjectSpec
+    bounds: np.ndarray
+    mass: float
+    method: str
+
+    @classmethod
+    def from_prepared(cls, spec: ObjectSpec, prepared: PreparedObject) -> ObjectFit:
+        return cls(spec=spec, bounds=np.asarray(prepared.bounds, dtype=float).copy(), mass=float(prepared.mass),
+                   method=prepared.method)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(3,) m, the bounding-box centre in the object frame: where the jaws close."""
+        return (self.bounds[0] + self.bounds[1]) / 2
+
+    @property
+    def size(self) -> np.ndarray:
+        """(3,) m, the bounding box's extents along the object axes."""
+        return self.bounds[1] - self.bounds[0]
+
+    @property
+    def centre_height(self) -> float:
+        """m, the bounding-box centre's height above the object's lowest point (half the box height)."""
+        return float(self.centre[2] - self.bounds[0, 2])
+
+    def summary(self) -> dict:
+        """JSON-ready: name, material, friction, density, mass (kg), size (mm), collision method."""
+        m = self.spec.material
+        return {"name": self.name, "material": m.name, "friction": m.friction, "density": m.density,
+                "mass_kg": self.mass, "size_mm": [round(float(v) / 1e-3, 3) for v in self.size],
+                "collision": self.method}
+
+
+def object_fit(config: TabletopConfig | str | ObjectSpec, sim: Sim | None = None) -> ObjectFit:
+    """The :class:`ObjectFit` of a config's object (or of a name / path / spec) without loading it.
+
+    Builds or finds the object's cache entry (:func:`vgrasp.objects.prepare_object`); a mesh that needs
+    V-HACD is decomposed in ``sim`` or, when none is given, in a temporary DIRECT :class:`Sim`.
+
+    Raises
+    ------
+    InputError
+        An unknown object or a bad file (one line, from :func:`vgrasp.objects.resolve_object`).
+    """
+    name = config.object_name if isinstance(config, TabletopConfig) else config
+    spec = resolve_object(name)
+    if sim is not None:
+        return ObjectFit.from_prepared(spec, prepare_object(spec, sim=sim))
+    with Sim(SimConfig()) as tmp:
+        return ObjectFit.from_prepared(spec, prepare_object(spec, sim=tmp))
 
 
 DEFAULT_TABLETOP = TabletopConfig()
@@ -223,13 +334,13 @@ class TabletopScene:
         self.table = sim.add_box(config.table_half, (*config.table_center_xy, cz), rgba=(0.6, 0.45, 0.3, 1),
                                  friction=config.table_friction)
         self.tray = self._tray()
-        col = c.createCollisionShape(pybullet.GEOM_CYLINDER, radius=config.shaker_radius_m,
-                                     height=config.shaker_height_m)
-        vis = c.createVisualShape(pybullet.GEOM_CYLINDER, radius=config.shaker_radius_m,
-                                  length=config.shaker_height_m, rgbaColor=[0.9, 0.9, 0.95, 1])
-        self.shaker = c.createMultiBody(config.shaker_mass_kg, col, vis, basePosition=config.shaker_center().tolist())
-        c.changeDynamics(self.shaker, -1, lateralFriction=config.shaker_friction,
-                         spinningFriction=SHAKER_SPINNING_FRICTION, rollingFriction=SHAKER_ROLLING_FRICTION)
+        spec = resolve_object(config.object_name)
+        prepared = prepare_object(spec, sim=sim)
+        self.fit = ObjectFit.from_prepared(spec, prepared)
+        self.body: ObjectBody = load_object(sim, spec, position=config.shaker_origin(self.fit).tolist())
+        self.shaker = self.body.body_id
+        c.changeDynamics(self.shaker, -1, spinningFriction=SHAKER_SPINNING_FRICTION,
+                         rollingFriction=SHAKER_ROLLING_FRICTION)
         self.pose = home_pose
         self.tcp = np.asarray(home_tcp if home_tcp is not None else config.to_robot(config.leap_ref), dtype=float)
         base, orn = self._base_pose(self.tcp, GRIPPER_POSES[home_pose])
@@ -333,17 +444,21 @@ class TabletopScene:
         return self._fingers(self.cfg.open_rad)
 
     def close(self) -> tuple[float, float]:
-        """Close the jaws; returns (duration s, the shaker's signed shift along the closing axis, mm)."""
-        c = self.sim.client
-        before = np.asarray(c.getBasePositionAndOrientation(self.shaker)[0])
+        """Close the jaws; returns (duration s, the shaker's signed shift along the closing axis, mm).
+
+        The shift is that of the object's bounding-box centre (the point the operator aims the jaws at).
+        """
+        before = self.shaker_position()
         dur = self._fingers(0.0)
-        after = np.asarray(c.getBasePositionAndOrientation(self.shaker)[0])
+        after = self.shaker_position()
         axis = GRIPPER_POSES[self.pose][:, 1]
         return dur, float((after - before) @ axis) / 1e-3
 
     # -- state -----------------------------------------------------------------------------------------
     def shaker_position(self) -> np.ndarray:
-        return np.asarray(self.sim.client.getBasePositionAndOrientation(self.shaker)[0])
+        """(3,) m, the world position of the object's bounding-box centre (:attr:`ObjectFit.centre`)."""
+        pos, orn = self.body.pose()
+        return pos + quat_to_mat(orn) @ self.fit.centre
 
     def shaker_on_tray(self) -> bool:
         """The shaker touches the tray, lies within its footprint, and the gripper no longer touches it."""
@@ -355,13 +470,18 @@ class TabletopScene:
         return bool(inside and on_tray and not held)
 
     def shaker_standing(self) -> np.ndarray | None:
-        """The shaker's centre (3,) m if it stands upright (tilt < :data:`UPRIGHT_MAX_DEG`) on the table, else None."""
+        """The shaker's bounding-box centre (3,) m if it stands upright (its object z axis tilted less than
+        :data:`UPRIGHT_MAX_DEG`) on the table, else None.
+
+        The object frame, not PyBullet's inertial frame: the latter is rotated onto the principal axes,
+        which for a turned shaker need not include its axis of symmetry as z.
+        """
         c = self.sim.client
-        pos, orn = c.getBasePositionAndOrientation(self.shaker)
+        _, orn = self.body.pose()
         axis = quat_to_mat(orn)[:, 2]
         upright = axis[2] > math.cos(math.radians(UPRIGHT_MAX_DEG))
         on_table = len(c.getContactPoints(self.shaker, self.table)) > 0
-        return np.asarray(pos) if upright and on_table else None
+        return self.shaker_position() if upright and on_table else None
 
     def shaker_held(self) -> bool:
         c = self.sim.client
@@ -433,17 +553,19 @@ class KeyPose:
     new_place: bool = True
 
 
-def task_script(cfg: TabletopConfig, shaker_center=None) -> tuple[KeyPose, ...]:
+def task_script(cfg: TabletopConfig, fit: ObjectFit, shaker_center=None) -> tuple[KeyPose, ...]:
     """The right-side grasp of seed 000's scenario (Table IV's gestures PR / RG with PH at rest).
 
     PH at rest → PR beside the shaker (``locate``) → RG in place (``grasp-right``: the gripper moves right by
     ``approach_m``, closes, lifts) → RG over the tray (no action; the window position is where the
-    release will happen) → PR in place (``release-right``). ``shaker_center`` (3,) m defaults to the
-    marked start position; the operator uses where the shaker stands when starting over.
+    release will happen) → PR in place (``release-right``). ``fit`` is the object's geometry (grasp at
+    :meth:`TabletopConfig.grasp_height`, release height from the object's bottom); ``shaker_center``
+    (3,) m, the bounding-box centre in world, defaults to the marked start position; the operator uses
+    where the shaker stands when starting over.
     """
-    centre = cfg.shaker_center() if shaker_center is None else np.asarray(shaker_center, dtype=float)
-    pre = centre - cfg.approach_m * np.asarray(DIRECTIONS["right"])
-    tray = cfg.tray_release_tcp()
+    grasp = cfg.grasp_point(fit, shaker_center)
+    pre = grasp - cfg.approach_m * np.asarray(DIRECTIONS["right"])
+    tray = cfg.tray_release_tcp(fit)
     return (
         KeyPose("PR", tuple(pre), "locate"),
         KeyPose("RG", tuple(pre), "grasp-right", new_place=False),
@@ -540,7 +662,7 @@ class TrialSpec:
     config: TabletopConfig = DEFAULT_TABLETOP
     noise: OperatorNoise = DEFAULT_NOISE
     timing: MotionTiming = DEFAULT_TIMING
-    script: tuple[KeyPose, ...] | None = None  # None = task_script(config)
+    script: tuple[KeyPose, ...] | None = None  # None = task_script(config, the scene's ObjectFit)
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -554,11 +676,12 @@ class _Trial:
         self.spec, self.cfg = spec, spec.config
         self.rng = np.random.default_rng(spec.seed)
         self.model = default_hand(self.cfg.side)
-        self.script = spec.script if spec.script is not None else task_script(self.cfg)
         rest_tcp = self.cfg.to_robot(self.cfg.leap_ref)
         self.stream = HandStream(self.model, spec.noise, self.rng, self.cfg.to_hand(rest_tcp), "PH", spec.timing)
         sim.reset()
         self.scene = TabletopScene(sim, self.cfg, home_tcp=rest_tcp, home_pose="PH")
+        self.fit = self.scene.fit
+        self.script = spec.script if spec.script is not None else task_script(self.cfg, self.fit)
         self.exe = Execution()
         self.sigma = (self.cfg.positioning_sigma_clear_m if spec.mode == "demonstration"
                       else self.cfg.positioning_sigma_occluded_m)
@@ -715,7 +838,7 @@ def _run_live(tr: _Trial, gated: bool) -> TrialResult:
             here = tr.scene.shaker_standing()
             if here is not None and recoveries < cfg.max_recoveries and not tr.scene.shaker_on_tray():
                 recoveries += 1
-                keys = list(task_script(cfg, here))
+                keys = list(task_script(cfg, tr.fit, here))
                 done.clear()
                 k, retries = 0, 0
                 continue
