@@ -13,7 +13,9 @@ def register(sub) -> None:
         description="Benchmarks, each against a baseline measured in the same run: the cost of one "
         "tracking frame through the whole pipeline (parse, validate, filter, retarget, drive, physics "
         "substeps, health check, contact read-out) vs stepSimulation alone with the same substeps; "
-        "the ratio and the real-time factor at 110 Hz tracking; plus the other components' speeds.",
+        "the ratio and the real-time factor at 110 Hz tracking; plus the other components' speeds. "
+        "Key 'accelerated' says whether the compiled fast path (vgrasp._accel) ran; set VGRASP_PURE=1 "
+        "to measure the pure-Python reference instead.",
     )
     p.add_argument("--json", action="store_true", help="print exactly one JSON object")
     p.set_defaults(func=run)
