@@ -9,9 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vgrasp.assess import assess, read_trials_csv
 from vgrasp.cli import main
+from vgrasp.errors import InputError
 from vgrasp.objects import SHIPPED_DIR, resolve_object
 from vgrasp.operators.tabletop_operator import NOISELESS, OperatorNoise
 from vgrasp.sim.world import Sim
@@ -24,7 +27,9 @@ from vgrasp.tasks.tabletop import (
     TrialSpec,
     object_fit,
     run_trial,
+    surface_heights,
     task_script,
+    tray_fit,
     trial_seed,
 )
 
@@ -60,7 +65,7 @@ def test_grasp_error_is_the_physical_shift(msim):
     """An operator 10 mm off along the closing axis (world +y for PR) makes the shaker shift ≈ +10 mm."""
     off = np.asarray(DIRECTIONS["forward"]) * 0.010
     script = tuple(KeyPose(k.gesture, tuple(np.asarray(k.tcp) + (off if i < 2 else 0)), k.expect, k.new_place)
-                   for i, k in enumerate(task_script(EXACT, object_fit(EXACT))))
+                   for i, k in enumerate(task_script(EXACT, object_fit(EXACT), tray_fit(EXACT))))
     r = run_trial(TrialSpec("demonstration", 0, 1, EXACT, NOISELESS, script=script), msim)
     assert 7.0 < r.e < 13.0
 
@@ -74,7 +79,7 @@ def test_wrong_gesture_is_a_misrecognition(msim):
     shaker along between the open jaws."""
     cfg = replace(EXACT, max_recoveries=0)
     fit = object_fit(cfg)
-    pre, grasp, tray_rg, release = task_script(cfg, fit)
+    pre, grasp, tray_rg, release = task_script(cfg, fit, tray_fit(cfg))
     above = tuple(np.asarray(grasp.tcp) + [0.0, 0.0, fit.size[2] + cfg.lift_m])
     script = (pre, grasp, KeyPose("PR", grasp.tcp, None, new_place=False), KeyPose("PR", above, None),
               KeyPose("PR", tray_rg.tcp, None), KeyPose("RG", tray_rg.tcp, None, new_place=False), release)
@@ -96,6 +101,10 @@ def test_cli_csv_feeds_assess(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert set(out["modes"]) == {"demonstration", "teleoperation", "semi-teleoperation"}
     assert out["object"]["name"] == "pepper_shaker" and out["object"]["material"] == "beech"
+    tray = out["tray"]
+    assert (tray["name"], tray["material"], tray["fixed"]) == ("tray", "polypropylene", True)
+    assert tray["size_mm"] == pytest.approx([260.0, 180.0, 25.0]) and tray["collision"] == "parts-file"
+    assert (tray["floor_mm"], tray["rim_mm"]) == pytest.approx((5.0, 20.0))
     with open(tmp_path / "trials.csv") as fh:
         header = next(csv.reader(fh))
     assert header[:4] == ["mode", "t", "e", "s"]
@@ -116,6 +125,9 @@ def test_bad_input_is_one_line(capsys):
     assert main(["tabletop", "--trials", "2", "--object", "no_such_object"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no_such_object" in err[0]
+    assert main(["tabletop", "--trials", "2", "--tray", "no_such_tray"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_tray" in err[0]
 
 
 def test_scene_loads_the_shipped_shaker_spec(msim):
@@ -151,6 +163,8 @@ def test_script_heights_follow_the_objects_geometry(tmp_path, monkeypatch):
     monkeypatch.setenv("VGRASP_CACHE", str(tmp_path / "cache"))
     shaker_h = float(trimesh.load(SHIPPED_DIR / "pepper_shaker.obj").extents[2])
     jar = _jar(tmp_path, height=0.05)
+    tray = tray_fit(DEFAULT_TABLETOP)
+    assert tray.floor_height == pytest.approx(0.005)  # the shipped tray's 5-mm floor (make_meshes.py)
     # (object, its height, where the jaws close above its bottom)
     cases = (("pepper_shaker", shaker_h, shaker_h / 2), (_jar(tmp_path, height=0.2), 0.2, 0.1),
              (jar, 0.05, DEFAULT_TABLETOP.min_grasp_height_m))  # the jar's centre is below the fingers' reach
@@ -158,15 +172,16 @@ def test_script_heights_follow_the_objects_geometry(tmp_path, monkeypatch):
         cfg = replace(DEFAULT_TABLETOP, object_name=name)
         fit = object_fit(cfg)
         assert fit.size[2] == pytest.approx(h)
-        pre, grasp, over_tray, release = task_script(cfg, fit)
+        pre, grasp, over_tray, release = task_script(cfg, fit, tray)
         assert pre.tcp[2] - cfg.table_top_z == pytest.approx(g, abs=1e-6)
-        assert over_tray.tcp[2] == pytest.approx(cfg.table_top_z + cfg.tray_floor_m + g + cfg.release_clearance_m)
+        assert over_tray.tcp[2] == pytest.approx(cfg.table_top_z + tray.floor_height + g + cfg.release_clearance_m)
+        assert over_tray.tcp[:2] == pytest.approx(cfg.tray_xy)
         assert pre.tcp[0] == pytest.approx(cfg.shaker_xy[0] - cfg.approach_m)
         assert grasp.tcp == pre.tcp and release.tcp == over_tray.tcp  # the in-place gesture changes
     # starting over from where the object stands: the same heights above it
     fit = object_fit(jar)
     here = np.array([0.05, -0.02, DEFAULT_TABLETOP.table_top_z + 0.025])
-    assert task_script(DEFAULT_TABLETOP, fit, here)[0].tcp == pytest.approx(
+    assert task_script(DEFAULT_TABLETOP, fit, tray, here)[0].tcp == pytest.approx(
         (0.05 - DEFAULT_TABLETOP.approach_m, -0.02, DEFAULT_TABLETOP.table_top_z + DEFAULT_TABLETOP.min_grasp_height_m))
 
 
@@ -188,3 +203,82 @@ def test_config_validation():
         TabletopConfig(open_rad=0.9)
     with pytest.raises(ValueError, match="occlusion_finger_p"):
         OperatorNoise(occlusion_finger_p=1.5)
+
+
+@settings(max_examples=50, deadline=None)
+@given(lo=st.tuples(*[st.floats(-0.5, 0.5)] * 3), ext=st.tuples(*[st.floats(0.01, 0.3)] * 3),
+       u=st.floats(0.01, 0.99), v=st.floats(0.01, 0.99))
+def test_surface_heights_of_a_box(lo, ext, u, v):
+    """A vertical line through a box's footprint crosses it at its bottom and top only; beside it, nowhere."""
+    lo, ext = np.asarray(lo), np.asarray(ext)
+    m = trimesh.creation.box(extents=ext)
+    m.apply_translation(lo + ext / 2)
+    z = surface_heights(m.vertices, m.faces, lo[:2] + ext[:2] * [u, v])
+    assert z.min() == pytest.approx(lo[2]) and z.max() == pytest.approx(lo[2] + ext[2])
+    assert np.all(np.isclose(z, lo[2]) | np.isclose(z, lo[2] + ext[2]))
+    assert surface_heights(m.vertices, m.faces, lo[:2] + ext[:2] * [1.0 + u, v]).size == 0
+
+
+def test_tray_geometry_from_its_mesh(tmp_path, monkeypatch):
+    """The tray's floor and rim come from the mesh: the shipped tray (5-mm floor, 25 mm tall), a box used as
+    a tray (a platform: floor = its top, no rim), a ring without a floor (refused in one line)."""
+    monkeypatch.setenv("VGRASP_CACHE", str(tmp_path / "cache"))
+    assert DEFAULT_TABLETOP.tray_name == "tray"
+    tray = tray_fit(DEFAULT_TABLETOP)
+    mesh = trimesh.load(SHIPPED_DIR / resolve_object("tray").mesh.name, force="mesh")
+    assert tray.bounds == pytest.approx(mesh.bounds, abs=1e-9)
+    assert tray.half_xy == pytest.approx(mesh.extents[:2] / 2)
+    assert tray.floor_height == pytest.approx(0.005) and tray.rim_height == pytest.approx(mesh.extents[2] - 0.005)
+    box = tray_fit("box")
+    assert box.floor_height == pytest.approx(box.object.size[2]) and box.rim_height == pytest.approx(0.0)
+    ring = trimesh.creation.annulus(r_min=0.05, r_max=0.08, height=0.02)
+    ring.export(tmp_path / "ring.stl")
+    with pytest.raises(InputError, match="no floor over its footprint centre") as exc:
+        tray_fit(str(tmp_path / "ring.stl"))
+    assert "\n" not in str(exc.value)
+    with pytest.raises(ValueError, match="tray_name"):
+        TabletopConfig(tray_name=" ")
+    with pytest.raises(TypeError, match="tray_fixed"):
+        TabletopConfig(tray_fixed=1)
+
+
+def test_scene_loads_the_shipped_tray(msim):
+    """The tray is objects/tray.toml through the object layer: static, with its material's friction, its
+    footprint centred on tray_xy with its bottom on the table; "in the tray" is judged in its own frame."""
+    msim.reset()
+    cfg = DEFAULT_TABLETOP
+    scene = TabletopScene(msim, cfg)
+    c = msim.client
+    assert scene.tray_fit.name == "tray"
+    mass, friction = c.getDynamicsInfo(scene.tray, -1)[:2]
+    assert mass == 0.0  # a fixed-base body: PyBullet reports it static
+    assert friction == pytest.approx(resolve_object("tray").material.friction)
+    assert scene.tray_body.lowest_z() == pytest.approx(cfg.table_top_z, abs=1e-9)  # static: exactly placed
+    pos, _ = scene.tray_body.pose()
+    assert pos[:2] == pytest.approx(cfg.tray_xy, abs=1e-9)
+    # set down upright on the floor at the footprint centre: in the tray
+    floor = cfg.table_top_z + scene.tray_fit.floor_height
+    scene.body.set_pose([*cfg.tray_xy, floor + 1e-3] - np.r_[0.0, 0.0, scene.fit.bounds[0, 2]])
+    scene._run(0.5)
+    assert scene.shaker_on_tray()
+    assert scene.body.lowest_z() == pytest.approx(floor, abs=2e-3)  # rests on the inner floor
+    assert np.allclose(c.getBaseVelocity(scene.tray)[0], 0.0)  # the shaker did not move the static tray
+    # on the table just beyond the tray's near rim: touching nothing of the tray, not in it
+    y = cfg.tray_xy[1] - scene.tray_fit.half_xy[1] - scene.fit.size[1]
+    scene.body.set_pose([cfg.tray_xy[0], y, cfg.table_top_z + 1e-3 - scene.fit.bounds[0, 2]])
+    scene._run(0.5)
+    assert not scene.shaker_on_tray() and scene.shaker_standing() is not None
+
+
+def test_free_tray_and_another_position(msim):
+    """tray_fixed = false: the tray is a free body with its own mass (density x mesh volume) resting on the
+    table; moved to another place on the table, the noiseless operator still puts the shaker in it."""
+    cfg = replace(EXACT, tray_fixed=False, tray_xy=(0.05, 0.28))
+    msim.reset()
+    scene = TabletopScene(msim, cfg)
+    spec = resolve_object("tray")
+    mesh = trimesh.load(SHIPPED_DIR / spec.mesh.name, force="mesh")
+    assert msim.client.getDynamicsInfo(scene.tray, -1)[0] == pytest.approx(spec.material.density * mesh.volume)
+    assert scene.tray_body.lowest_z() == pytest.approx(cfg.table_top_z, abs=2e-3)  # settled on the table
+    r = run_trial(TrialSpec("demonstration", 0, 1, cfg, NOISELESS), msim)
+    assert r.s == 1 and r.grasped and r.cause is None

@@ -18,6 +18,7 @@ from ..tasks.tabletop import (
     object_fit,
     run_trials,
     summarise,
+    tray_fit,
 )
 from ._common import print_json, progress
 
@@ -35,7 +36,8 @@ def register(subparsers) -> None:
         "(Algorithm 1 + Table II) in demonstration, teleoperation and/or semi-teleoperation mode. Prints per "
         "mode the mean time, grasping error and success rate, and the entropy-weighted assessment when two or "
         "more modes ran. The object moved is the shipped pepper shaker unless --object (or the config's "
-        "object_name) names another one. Same seed, same results.",
+        "object_name) names another one; the tray is the shipped tray (static) unless --tray (or tray_name) "
+        "does. Same seed, same results.",
     )
     p.add_argument("--mode", choices=MODES + ("all",), default="all", help="control mode (default: all three)")
     p.add_argument("--trials", type=int, default=20, help="trials per mode (default 20, as seed 000)")
@@ -44,6 +46,9 @@ def register(subparsers) -> None:
                    help="the object to move: a shipped name (pepper_shaker, box, ...), a spec TOML / mesh / URDF "
                    "path or a pybullet_data name (default: the config's object_name, pepper_shaker); see "
                    "docs/objects.md")
+    p.add_argument("--tray", metavar="NAME_OR_PATH",
+                   help="the tray to place it on, resolved like --object; its footprint, inner floor and rim come "
+                   "from its mesh (default: the config's tray_name, the shipped tray)")
     p.add_argument("--config", metavar="TOML", help="TabletopConfig overrides (keys = field names)")
     p.add_argument("--noise", metavar="TOML", help="OperatorNoise overrides (keys = field names)")
     p.add_argument("--json", action="store_true", help="print one JSON object (per-mode means and the assessment)")
@@ -77,7 +82,13 @@ def run(args) -> int:
             config = replace(config, object_name=args.object)
         except ValueError as exc:
             raise InputError(f"--object: {exc}") from None
+    if args.tray is not None:
+        try:
+            config = replace(config, tray_name=args.tray)
+        except ValueError as exc:
+            raise InputError(f"--tray: {exc}") from None
     fit = object_fit(config)  # an unknown object or a bad mesh: InputError, before any trial runs
+    tray = tray_fit(config)  # ... and the same for the tray (or one without a floor at its centre)
     modes = MODES if args.mode == "all" else (args.mode,)
     with progress("tabletop trials", enabled=not args.json) as bar:
         def update(i: int, n: int) -> None:
@@ -125,7 +136,8 @@ def run(args) -> int:
         except OSError as exc:
             raise InputError(f"{args.out}: cannot write outputs ({exc})") from None
     if args.json:
-        obj = {"seed": args.seed, "trials": args.trials, "object": fit.summary(), "modes": summary,
+        obj = {"seed": args.seed, "trials": args.trials, "object": fit.summary(),
+               "tray": tray.summary(config.tray_fixed), "modes": summary,
                "assessment": assessment.as_dict() if assessment is not None else None}
         if summary_warning:
             obj["warning"] = summary_warning
@@ -136,6 +148,10 @@ def run(args) -> int:
     size = " x ".join(f"{v:.0f}" for v in fit.summary()["size_mm"])
     print(f"tabletop: {args.trials} trials per mode, seed {args.seed}, object {fit.name} ({size} mm, "
           f"{fit.mass * 1e3:.0f} g, {fit.spec.material.name} mu {fit.spec.material.friction})")
+    tsize = " x ".join(f"{v:.0f}" for v in tray.object.summary()["size_mm"])
+    print(f"tray {tray.name} ({tsize} mm, floor {tray.floor_height / 1e-3:.0f} mm, rim {tray.rim_height / 1e-3:.0f} mm "
+          f"above it, {tray.object.spec.material.name} mu {tray.object.spec.material.friction}, "
+          f"{'static' if config.tray_fixed else f'free, {tray.object.mass * 1e3:.0f} g'})")
     print(f"{'mode':<22}{'t mean s':>10}{'e mean mm':>11}{'|e| mm':>9}{'success':>9}  causes")
     for m, s in summary.items():
         causes = ", ".join(f"{c} {s['causes'][c]}" for c in CAUSES)

@@ -3,15 +3,18 @@
 Scene (:class:`TabletopScene`): a static table, the object to move — by default the shipped
 ``objects/pepper_shaker.toml``, any object :func:`vgrasp.objects.resolve_object` accepts via
 :attr:`TabletopConfig.object_name`, loaded through :func:`vgrasp.objects.load_object` (mass from the
-material's density, friction from the material, the content-hashed URDF cache) — a tray (thin floor
-with low rims) and PyBullet's ``pr2_gripper.urdf``: the free-floating gripper base is held by a fixed
-constraint with bounded force (:data:`TabletopConfig.gripper_max_force_n`), the two finger joints by
-bounded position motors at the URDF's velocity limit. Grasping is physical: the shaker is held by friction only.
+material's density, friction from the material, the content-hashed URDF cache) — the tray, by default
+the shipped ``objects/tray.toml`` (:attr:`TabletopConfig.tray_name`, loaded the same way, static; its
+inner floor and rim from its mesh, :class:`TrayFit`) and PyBullet's ``pr2_gripper.urdf``: the
+free-floating gripper base is held by a fixed constraint with bounded force
+(:data:`TabletopConfig.gripper_max_force_n`), the two finger joints by bounded position motors at the
+URDF's velocity limit. Grasping is physical: the shaker is held by friction only.
 
 Where the operator grasps and releases comes from the object's own geometry (:class:`ObjectFit`: the
 processed mesh's bounding box): the jaws close around the box centre (no lower than
 ``min_grasp_height_m``, where the fingers clear the table), the object stands with its lowest point on
-the table and is released with its bottom ``release_clearance_m`` above the tray floor.
+the table and is released with its bottom ``release_clearance_m`` above the tray's inner floor (the
+highest surface of the tray's mesh over its footprint centre).
 
 The gripper executes Table II step sequences (:func:`vgrasp.gestures.actions.action_steps`) as
 Cartesian moves of its tool centre point with minimum-jerk interpolation at ``gripper_speed_m_s``.
@@ -30,7 +33,7 @@ Three control modes (seed 000 §III-A) drive it from a simulated operator
 
 Per trial: time (s, from the operator's first movement to the end of the release or the operator
 giving up), grasping error (signed mm: the shaker's shift along the gripper's closing axis during the
-close, measured in physics), success (the shaker rests on the tray), failure cause.
+close, measured in physics), success (the shaker rests on the tray, within its footprint), failure cause.
 """
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ import numpy as np
 import pybullet
 
 from ..configio import known_keys, load
+from ..errors import InputError
 from ..gestures.actions import (
     Action,
     RecognitionConfig,
@@ -55,6 +59,7 @@ from ..gestures.poses import classify
 from ..hand import default_hand
 from ..objects import (
     ObjectBody,
+    ObjectGeometry,
     ObjectSpec,
     PreparedObject,
     load_object,
@@ -101,6 +106,10 @@ SHAKER_ROLLING_FRICTION = 1e-4
 FINGER_MIN_MOVE_S = 0.1
 #: A shaker tilted less than this (degrees) still stands (the operator can grasp it again).
 UPRIGHT_MAX_DEG = 10.0
+#: Barycentric tolerance of :func:`surface_heights`: a line exactly on a shared edge hits both triangles.
+_BARY_TOL = 1e-9
+#: Twice the x/y-projected area (m²) below which a face counts as vertical (a 1-µm × 1-µm triangle).
+_DEGENERATE_AREA = 1e-12
 
 
 @dataclass(frozen=True)
@@ -118,11 +127,15 @@ class TabletopConfig:
     #: product rule) from its material, its grasp and release heights from its bounding box.
     object_name: str = "pepper_shaker"
     shaker_xy: tuple[float, float] = (0.0, 0.0)  # the object's footprint centre: "the initial positions have been marked in the table"
-    tray_xy: tuple[float, float] = (0.0, 0.25)
-    tray_half_xy: tuple[float, float] = (0.09, 0.09)
-    tray_floor_m: float = 0.006  # floor thickness
-    tray_rim_m: float = 0.015  # low rims (height above the floor)
-    tray_rim_thickness_m: float = 0.005
+    #: the tray, resolved like ``object_name``; default the shipped ``objects/tray.toml`` (a 260 × 180 ×
+    #: 25 mm polypropylene serving tray; seed 000 Fig 4's scene has a tray, its size is not given). Its footprint, inner floor height and rim
+    #: come from its mesh (:class:`TrayFit`); it stands upright with its lowest point on the table.
+    tray_name: str = "tray"
+    tray_xy: tuple[float, float] = (0.0, 0.25)  # the tray's footprint centre, 25 cm in front of the shaker (judgement)
+    #: static tray (the default): it is the fixed target of the task, sitting on the table, never moved in
+    #: seed 000; a free 305-g tray at the tray–table pair friction (0.35 × 0.5) would be shoved by the
+    #: 60-N gripper whenever a carry clips its rim. False: a free body with its own mass resting on the table.
+    tray_fixed: bool = True
     release_clearance_m: float = 0.01  # the operator aims the shaker's bottom this far above the tray floor
     initial_settle_s: float = 0.2  # physics time for the shaker to settle before a trial
     # -- gripper ----------------------------------------------------------------------------------
@@ -172,12 +185,16 @@ class TabletopConfig:
     tele_rate_hz: float = 20.0  # seed 000 §III-A teleoperation: 20 Hz recognition, 1 action/s
 
     def __post_init__(self):
-        if not (isinstance(self.object_name, str) and self.object_name.strip()):
-            raise ValueError(f"object_name must be a non-empty object name or path, got {self.object_name!r}")
+        for name in ("object_name", "tray_name"):
+            v = getattr(self, name)
+            if not (isinstance(v, str) and v.strip()):
+                raise ValueError(f"{name} must be a non-empty object name or path, got {v!r}")
+        if not isinstance(self.tray_fixed, bool):
+            raise TypeError(f"tray_fixed must be true or false, got {self.tray_fixed!r}")
         pos = ("gripper_max_force_n", "finger_torque_nm",
                "finger_speed_rad_s", "open_rad", "close_timeout_s", "gripper_speed_m_s", "gripper_turn_rad_s",
                "gripper_min_move_s", "approach_m", "lift_m", "map_scale", "demo_rate_hz", "tele_rate_hz",
-               "max_wait_s", "min_grasp_height_m", "tray_floor_m", "tray_rim_m", "tray_rim_thickness_m", "initial_settle_s")
+               "max_wait_s", "min_grasp_height_m", "initial_settle_s")
         for name in pos:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -199,7 +216,7 @@ class TabletopConfig:
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
                 raise ValueError(f"{name} must be an integer >= 0, got {getattr(self, name)!r}")
         for name, n in (("table_half", 3), ("table_center_xy", 2), ("shaker_xy", 2), ("tray_xy", 2),
-                        ("tray_half_xy", 2), ("tcp_offset", 3), ("leap_ref", 3), ("robot_ref", 3)):
+                        ("tcp_offset", 3), ("leap_ref", 3), ("robot_ref", 3)):
             v = getattr(self, name)
             if len(v) != n or not all(math.isfinite(float(x)) for x in v):
                 raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
@@ -230,11 +247,18 @@ class TabletopConfig:
         bounding-box centre over ``shaker_xy`` (object upright, identity orientation)."""
         return self.shaker_center(fit) - fit.centre
 
-    def tray_release_tcp(self, fit: ObjectFit) -> np.ndarray:
-        """Where the operator wants the TCP to release: the object's bottom ``release_clearance_m`` above
-        the tray floor (the jaws hold it :meth:`grasp_height` above its bottom)."""
-        return np.array([*self.tray_xy,
-                         self.table_top_z + self.tray_floor_m + self.grasp_height(fit) + self.release_clearance_m])
+    def tray_origin(self, tray: TrayFit) -> np.ndarray:
+        """(3,) m: where the tray's object frame goes so that its lowest point is on the table top and its
+        footprint centre over ``tray_xy`` (upright, identity orientation)."""
+        return np.array([*(np.asarray(self.tray_xy) - tray.footprint_centre),
+                         self.table_top_z - float(tray.bounds[0, 2])])
+
+    def tray_release_tcp(self, fit: ObjectFit, tray: TrayFit) -> np.ndarray:
+        """Where the operator wants the TCP to release: over the tray's footprint centre, the object's
+        bottom ``release_clearance_m`` above the tray's inner floor (:attr:`TrayFit.floor_height`; the
+        jaws hold the object :meth:`grasp_height` above its bottom)."""
+        return np.array([*self.tray_xy, self.table_top_z + tray.floor_height + self.grasp_height(fit)
+                         + self.release_clearance_m])
 
     def to_robot(self, palm) -> np.ndarray:
         """Eq 1 mapping: palm position (device space, world axes, m) → TCP target (m)."""
@@ -307,12 +331,137 @@ def object_fit(config: TabletopConfig | str | ObjectSpec, sim: Sim | None = None
     InputError
         An unknown object or a bad file (one line, from :func:`vgrasp.objects.resolve_object`).
     """
-    name = config.object_name if isinstance(config, TabletopConfig) else config
+    return ObjectFit.from_prepared(*_prepared(config.object_name if isinstance(config, TabletopConfig) else config,
+                                              sim))
+
+
+def _prepared(name: str | ObjectSpec, sim: Sim | None) -> tuple[ObjectSpec, PreparedObject]:
+    """Resolve ``name`` and build or find its cache entry (V-HACD, if needed, in ``sim`` or a temporary
+    DIRECT :class:`Sim`)."""
     spec = resolve_object(name)
     if sim is not None:
-        return ObjectFit.from_prepared(spec, prepare_object(spec, sim=sim))
+        return spec, prepare_object(spec, sim=sim)
     with Sim(SimConfig()) as tmp:
-        return ObjectFit.from_prepared(spec, prepare_object(spec, sim=tmp))
+        return spec, prepare_object(spec, sim=tmp)
+
+
+def surface_heights(vertices, faces, xy) -> np.ndarray:
+    """Heights (m) where the vertical line through ``xy`` crosses a triangle mesh's surface.
+
+    Parameters
+    ----------
+    vertices
+        (V, 3) m.
+    faces
+        (F, 3) vertex indices.
+    xy
+        (2,) m, the line's position.
+
+    Returns
+    -------
+    (K,) z values, ascending; a line through an edge or vertex may list a height more than once.
+    Vertical faces (no extent in x/y) are skipped.
+    """
+    tri = np.asarray(vertices, dtype=float)[np.asarray(faces, dtype=int)]
+    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    d = np.asarray(xy, dtype=float) - a[:, :2]
+    den = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    flat = np.abs(den) > _DEGENERATE_AREA
+    den = np.where(flat, den, 1.0)
+    u = (d[:, 0] * e2[:, 1] - e2[:, 0] * d[:, 1]) / den
+    v = (e1[:, 0] * d[:, 1] - d[:, 0] * e1[:, 1]) / den
+    hit = flat & (u >= -_BARY_TOL) & (v >= -_BARY_TOL) & (u + v <= 1.0 + _BARY_TOL)
+    return np.sort(a[hit, 2] + u[hit] * e1[hit, 2] + v[hit] * e2[hit, 2])
+
+
+def floor_z(name: str, mesh) -> float:
+    """m, object-frame height of a tray's inner floor: the highest surface of ``mesh`` (a trimesh, object
+    frame) over its bounding box's x/y centre.
+
+    Raises
+    ------
+    InputError
+        No surface there (a ring or frame without a floor), naming ``name``.
+    """
+    centre = np.asarray(mesh.bounds, dtype=float).mean(axis=0)
+    z = surface_heights(mesh.vertices, mesh.faces, centre[:2])
+    if z.size == 0:
+        raise InputError(f"tray {name!r}: its mesh has no floor over its footprint centre "
+                         f"({centre[0]:.3f}, {centre[1]:.3f}) m; a tray needs one")
+    return float(z[-1])
+
+
+@dataclass(frozen=True, eq=False)
+class TrayFit:
+    """What the task takes from the tray's geometry (its processed mesh, object frame).
+
+    object
+        Its :class:`ObjectFit` (spec, bounding box, mass, collision method).
+    floor_z
+        m, object-frame height of the inner floor: the highest surface of the mesh over the footprint
+        centre (the bounding box's x/y centre), where the object is released.
+    """
+
+    object: ObjectFit
+    floor_z: float
+
+    @classmethod
+    def from_prepared(cls, spec: ObjectSpec, prepared: PreparedObject) -> TrayFit:
+        """Raises :class:`InputError` if the mesh has no surface over its footprint centre (a ring)."""
+        mesh = prepared.mesh()
+        return cls(object=ObjectFit.from_prepared(spec, prepared), floor_z=floor_z(spec.name, mesh))
+
+    @property
+    def name(self) -> str:
+        return self.object.name
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) m, the object-frame bounding box (min, max)."""
+        return self.object.bounds
+
+    @property
+    def footprint_centre(self) -> np.ndarray:
+        """(2,) m, the bounding box's x/y centre in the object frame."""
+        return self.object.centre[:2]
+
+    @property
+    def half_xy(self) -> np.ndarray:
+        """(2,) m, half the footprint (the bounding box's outer x/y extents / 2)."""
+        return self.object.size[:2] / 2
+
+    @property
+    def floor_height(self) -> float:
+        """m, the inner floor's height above the tray's lowest point (for the shipped tray its floor
+        thickness, 5 mm)."""
+        return float(self.floor_z - self.bounds[0, 2])
+
+    @property
+    def rim_height(self) -> float:
+        """m, how far the tray's highest point (its rim) rises above the inner floor (shipped: 20 mm)."""
+        return float(self.bounds[1, 2] - self.floor_z)
+
+    def summary(self, fixed: bool) -> dict:
+        """JSON-ready: :meth:`ObjectFit.summary` plus ``floor_mm`` (inner floor above the tray's bottom),
+        ``rim_mm`` (rim above the floor) and ``fixed`` (static body)."""
+        return {**self.object.summary(), "floor_mm": round(self.floor_height / 1e-3, 3),
+                "rim_mm": round(self.rim_height / 1e-3, 3), "fixed": bool(fixed)}
+
+
+def tray_fit(config: TabletopConfig | str | ObjectSpec, sim: Sim | None = None) -> TrayFit:
+    """The :class:`TrayFit` of a config's tray (or of a name / path / spec) without loading it.
+
+    The floor is looked for on the geometry-only mesh first, so a mesh without one is refused before its
+    cache entry is built (a concave mesh would go through V-HACD first: 37 s for a 160-mm ring, measured).
+
+    Raises
+    ------
+    InputError
+        An unknown object, a bad file, or a mesh without a floor over its footprint centre.
+    """
+    spec = resolve_object(config.tray_name if isinstance(config, TabletopConfig) else config)
+    floor_z(spec.name, ObjectGeometry.from_spec(spec).mesh)
+    return TrayFit.from_prepared(*_prepared(spec, sim))
 
 
 DEFAULT_TABLETOP = TabletopConfig()
@@ -324,7 +473,11 @@ DEFAULT_TIMING = MotionTiming()
 # physics
 # ---------------------------------------------------------------------------------------------------
 class TabletopScene:
-    """The table, shaker, tray and PR2 gripper in a :class:`Sim` (all PyBullet calls via ``sim.client``)."""
+    """The table, shaker, tray and PR2 gripper in a :class:`Sim` (all PyBullet calls via ``sim.client``).
+
+    ``fit`` / ``body`` / ``shaker`` are the object's :class:`ObjectFit`, :class:`ObjectBody` and body id,
+    ``tray_fit`` / ``tray_body`` / ``tray`` the tray's.
+    """
 
     def __init__(self, sim: Sim, config: TabletopConfig = DEFAULT_TABLETOP, home_tcp=None, home_pose: str = "PR"):
         self.sim, self.cfg = sim, config
@@ -333,9 +486,12 @@ class TabletopScene:
         self.ground = sim.add_ground()
         self.table = sim.add_box(config.table_half, (*config.table_center_xy, cz), rgba=(0.6, 0.45, 0.3, 1),
                                  friction=config.table_friction)
-        self.tray = self._tray()
-        spec = resolve_object(config.object_name)
-        prepared = prepare_object(spec, sim=sim)
+        tray_spec, tray_prepared = _prepared(config.tray_name, sim)
+        self.tray_fit = TrayFit.from_prepared(tray_spec, tray_prepared)
+        self.tray_body: ObjectBody = load_object(sim, tray_spec, position=config.tray_origin(self.tray_fit).tolist(),
+                                                 fixed=config.tray_fixed)
+        self.tray = self.tray_body.body_id
+        spec, prepared = _prepared(config.object_name, sim)
         self.fit = ObjectFit.from_prepared(spec, prepared)
         self.body: ObjectBody = load_object(sim, spec, position=config.shaker_origin(self.fit).tolist())
         self.shaker = self.body.body_id
@@ -355,23 +511,7 @@ class TabletopScene:
         self.cid = c.createConstraint(self.gripper, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0], base, [0, 0, 0, 1], orn)
         c.changeConstraint(self.cid, base, orn, maxForce=config.gripper_max_force_n)
         self.time_s = 0.0
-        sim.step(self._steps(config.initial_settle_s))  # let the shaker settle on the table
-
-    def _tray(self) -> int:
-        cfg, c = self.cfg, self.sim.client
-        hx, hy = cfg.tray_half_xy
-        t, fl, rim = cfg.tray_rim_thickness_m, cfg.tray_floor_m, cfg.tray_rim_m
-        parts = [((hx, hy, fl / 2), (0, 0, fl / 2))]
-        rz = fl + rim / 2
-        parts += [((hx, t / 2, rim / 2), (0, s * (hy - t / 2), rz)) for s in (-1, 1)]
-        parts += [((t / 2, hy, rim / 2), (s * (hx - t / 2), 0, rz)) for s in (-1, 1)]
-        col = c.createCollisionShapeArray([pybullet.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
-                                          collisionFramePositions=[p[1] for p in parts])
-        vis = c.createVisualShapeArray([pybullet.GEOM_BOX] * 5, halfExtents=[p[0] for p in parts],
-                                       visualFramePositions=[p[1] for p in parts])
-        body = c.createMultiBody(0.0, col, vis, basePosition=[*cfg.tray_xy, cfg.table_top_z])
-        c.changeDynamics(body, -1, lateralFriction=cfg.table_friction)
-        return body
+        sim.step(self._steps(config.initial_settle_s))  # let the shaker (and a free tray) settle on the table
 
     # -- low level -----------------------------------------------------------------------------------
     def _base_pose(self, tcp, rot) -> tuple[list[float], list[float]]:
@@ -461,10 +601,15 @@ class TabletopScene:
         return pos + quat_to_mat(orn) @ self.fit.centre
 
     def shaker_on_tray(self) -> bool:
-        """The shaker touches the tray, lies within its footprint, and the gripper no longer touches it."""
-        c, cfg = self.sim.client, self.cfg
-        p = self.shaker_position()
-        inside = all(abs(p[i] - cfg.tray_xy[i]) < cfg.tray_half_xy[i] for i in range(2))
+        """The shaker touches the tray, lies within its footprint, and the gripper no longer touches it.
+
+        "Within the footprint": the shaker's bounding-box centre, in the tray's object frame (where the
+        tray stands now), lies inside the tray's x/y bounding box (:attr:`TrayFit.half_xy`).
+        """
+        c = self.sim.client
+        pos, orn = self.tray_body.pose()
+        local = quat_to_mat(orn).T @ (self.shaker_position() - pos)
+        inside = bool(np.all(np.abs(local[:2] - self.tray_fit.footprint_centre) < self.tray_fit.half_xy))
         on_tray = len(c.getContactPoints(self.shaker, self.tray)) > 0
         held = len(c.getContactPoints(self.shaker, self.gripper)) > 0
         return bool(inside and on_tray and not held)
@@ -553,24 +698,25 @@ class KeyPose:
     new_place: bool = True
 
 
-def task_script(cfg: TabletopConfig, fit: ObjectFit, shaker_center=None) -> tuple[KeyPose, ...]:
+def task_script(cfg: TabletopConfig, fit: ObjectFit, tray: TrayFit, shaker_center=None) -> tuple[KeyPose, ...]:
     """The right-side grasp of seed 000's scenario (Table IV's gestures PR / RG with PH at rest).
 
     PH at rest → PR beside the shaker (``locate``) → RG in place (``grasp-right``: the gripper moves right by
     ``approach_m``, closes, lifts) → RG over the tray (no action; the window position is where the
     release will happen) → PR in place (``release-right``). ``fit`` is the object's geometry (grasp at
-    :meth:`TabletopConfig.grasp_height`, release height from the object's bottom); ``shaker_center``
+    :meth:`TabletopConfig.grasp_height`, release height from the object's bottom), ``tray`` the tray's
+    (release over its footprint centre, above its inner floor); ``shaker_center``
     (3,) m, the bounding-box centre in world, defaults to the marked start position; the operator uses
     where the shaker stands when starting over.
     """
     grasp = cfg.grasp_point(fit, shaker_center)
     pre = grasp - cfg.approach_m * np.asarray(DIRECTIONS["right"])
-    tray = cfg.tray_release_tcp(fit)
+    release = cfg.tray_release_tcp(fit, tray)
     return (
         KeyPose("PR", tuple(pre), "locate"),
         KeyPose("RG", tuple(pre), "grasp-right", new_place=False),
-        KeyPose("RG", tuple(tray), None),
-        KeyPose("PR", tuple(tray), "release-right", new_place=False),
+        KeyPose("RG", tuple(release), None),
+        KeyPose("PR", tuple(release), "release-right", new_place=False),
     )
 
 
@@ -662,7 +808,7 @@ class TrialSpec:
     config: TabletopConfig = DEFAULT_TABLETOP
     noise: OperatorNoise = DEFAULT_NOISE
     timing: MotionTiming = DEFAULT_TIMING
-    script: tuple[KeyPose, ...] | None = None  # None = task_script(config, the scene's ObjectFit)
+    script: tuple[KeyPose, ...] | None = None  # None = task_script(config, the scene's ObjectFit and TrayFit)
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -680,8 +826,8 @@ class _Trial:
         self.stream = HandStream(self.model, spec.noise, self.rng, self.cfg.to_hand(rest_tcp), "PH", spec.timing)
         sim.reset()
         self.scene = TabletopScene(sim, self.cfg, home_tcp=rest_tcp, home_pose="PH")
-        self.fit = self.scene.fit
-        self.script = spec.script if spec.script is not None else task_script(self.cfg, self.fit)
+        self.fit, self.tray_fit = self.scene.fit, self.scene.tray_fit
+        self.script = spec.script if spec.script is not None else task_script(self.cfg, self.fit, self.tray_fit)
         self.exe = Execution()
         self.sigma = (self.cfg.positioning_sigma_clear_m if spec.mode == "demonstration"
                       else self.cfg.positioning_sigma_occluded_m)
@@ -838,7 +984,7 @@ def _run_live(tr: _Trial, gated: bool) -> TrialResult:
             here = tr.scene.shaker_standing()
             if here is not None and recoveries < cfg.max_recoveries and not tr.scene.shaker_on_tray():
                 recoveries += 1
-                keys = list(task_script(cfg, tr.fit, here))
+                keys = list(task_script(cfg, tr.fit, tr.tray_fit, here))
                 done.clear()
                 k, retries = 0, 0
                 continue
