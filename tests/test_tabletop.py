@@ -18,13 +18,16 @@ from vgrasp.errors import InputError
 from vgrasp.objects import SHIPPED_DIR, resolve_object
 from vgrasp.operators.tabletop_operator import NOISELESS, OperatorNoise
 from vgrasp.sim.world import Sim
+from vgrasp.tasks import tabletop
 from vgrasp.tasks.tabletop import (
+    CARRY_CLEARANCE_M,
     DEFAULT_TABLETOP,
     DIRECTIONS,
     KeyPose,
     TabletopConfig,
     TabletopScene,
     TrialSpec,
+    carry_waypoints,
     object_fit,
     run_trial,
     surface_heights,
@@ -282,3 +285,104 @@ def test_free_tray_and_another_position(msim):
     assert scene.tray_body.lowest_z() == pytest.approx(cfg.table_top_z, abs=2e-3)  # settled on the table
     r = run_trial(TrialSpec("demonstration", 0, 1, cfg, NOISELESS), msim)
     assert r.s == 1 and r.grasped and r.cause is None
+
+
+def _inner_half_y(tray, step=5e-4) -> float:
+    """m, half the tray's inner width along y, from its mesh: how far from the footprint centre the
+    highest surface is still the inner floor (a vertical line scanned outward, :func:`surface_heights`)."""
+    spec = resolve_object(tray.name)
+    mesh = trimesh.load(SHIPPED_DIR / spec.mesh.name, force="mesh")
+    c = tray.footprint_centre
+    y = 0.0
+    while surface_heights(mesh.vertices, mesh.faces, c + [0.0, y + step]).max() <= tray.floor_z + 1e-9:
+        y += step
+    return y
+
+
+def _carry_over_the_rim(msim, monkeypatch, straight: bool):
+    """Run a noiseless demonstration trial with a per-step probe; while the gripper holds the shaker (off
+    the table) and its collision box overlaps the tray's near-rim band (over the footprint, not yet inside
+    the inner area), the box's bottom above the rim's top (m), and the trial's result. ``straight``: the
+    carry without a via-point."""
+    cfg = EXACT
+    tray = tray_fit(cfg)
+    near_out = cfg.tray_xy[1] - tray.half_xy[1]  # the near rim's outer face (world y)
+    near_in = cfg.tray_xy[1] - _inner_half_y(tray)  # ... and its inner face
+    rim_top = cfg.table_top_z + float(tray.bounds[1, 2] - tray.bounds[0, 2])
+    scenes: list[TabletopScene] = []
+    init = TabletopScene.__init__
+
+    def capture(self, *a, **k):
+        init(self, *a, **k)
+        scenes.append(self)
+
+    monkeypatch.setattr(TabletopScene, "__init__", capture)
+    if straight:
+        monkeypatch.setattr(tabletop, "carry_waypoints", lambda start, target, *a, **k: [np.asarray(target)])
+    step, gaps = msim.step, []
+
+    def probing(n: int = 1) -> None:
+        for _ in range(n):
+            step(1)
+            if not scenes:
+                continue
+            sc, c = scenes[-1], msim.client
+            held = c.getContactPoints(sc.shaker, sc.gripper) and not c.getContactPoints(sc.shaker, sc.table)
+            lo, hi = c.getAABB(sc.shaker)
+            if held and hi[1] > near_out and lo[1] < near_in:
+                gaps.append(lo[2] - rim_top)
+
+    monkeypatch.setattr(msim, "step", probing)
+    r = run_trial(TrialSpec("demonstration", 0, 1, cfg, NOISELESS), msim)
+    monkeypatch.undo()
+    return np.asarray(gaps), r
+
+
+def test_carry_clears_the_rim(msim, monkeypatch):
+    """The held shaker passes over the tray's near rim with about CARRY_CLEARANCE_M to spare and descends
+    only over the inner area; the straight, descending carry (no via-point) has its bottom at or below
+    the rim's top there (it squeezes past the rim's inner edge by the shaker's rounded foot)."""
+    gaps, r = _carry_over_the_rim(msim, monkeypatch, straight=False)
+    assert r.s == 1 and r.grasped
+    assert gaps.size > 10  # the probe saw the shaker over the rim band
+    assert gaps.min() > CARRY_CLEARANCE_M / 2
+    straight, _ = _carry_over_the_rim(msim, monkeypatch, straight=True)
+    assert straight.size > 10 and straight.min() < CARRY_CLEARANCE_M / 4
+
+
+FOOT = (np.array([-0.13, 0.16]), np.array([0.13, 0.34]))  # the shipped tray's world footprint
+
+
+@settings(max_examples=100, deadline=None)
+@given(start=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.2, 0.15), st.floats(0.76, 0.95)),
+       target=st.tuples(st.floats(-0.12, 0.12), st.floats(0.17, 0.33), st.floats(0.76, 0.95)),
+       depth=st.floats(0.0, 0.1))
+def test_carry_waypoints_enter_over_the_rim(start, target, depth):
+    """Into the tray from outside: every via-point is at the carry height, the last one right above the
+    target, the first right above the start when the start is lower; then the target."""
+    rim = 0.775
+    pts = carry_waypoints(start, target, FOOT, rim, depth)
+    z = rim + depth + CARRY_CLEARANCE_M
+    assert pts[-1] == pytest.approx(target)
+    vias = pts[:-1]
+    assert all(p[2] == pytest.approx(z) for p in vias)
+    assert len(vias) == (start[2] < z) + (target[2] < z)
+    if target[2] < z:
+        assert vias[-1][:2] == pytest.approx(target[:2])
+    if start[2] < z:
+        assert vias[0][:2] == pytest.approx(start[:2])
+    # leaving the tray is the same path backwards
+    back = carry_waypoints(target, start, FOOT, rim, depth)
+    assert [tuple(p) for p in back[:-1]] == pytest.approx([tuple(p) for p in vias[::-1]])
+
+
+def test_carry_waypoints_straight_elsewhere():
+    """Moves that do not pass over the tray's edge are straight: within the tray, beside it, or grown
+    only by the held object's reach."""
+    rim, d = 0.775, 0.05
+    assert len(carry_waypoints((0, 0.2, 0.8), (0.05, 0.3, 0.78), FOOT, rim, d)) == 1  # inside
+    assert len(carry_waypoints((-0.06, 0, 0.8), (0, 0, 0.85), FOOT, rim, d)) == 1  # beside it
+    assert len(carry_waypoints((-0.3, 0.1, 0.8), (-0.3, 0.4, 0.8), FOOT, rim, d)) == 1  # past its side
+    assert len(carry_waypoints((-0.3, 0.1, 0.8), (0.3, 0.4, 0.8), FOOT, rim, d)) == 3  # across its corner
+    assert len(carry_waypoints((0, 0.15, 0.8), (0, 0.0, 0.8), FOOT, rim, d)) == 1
+    assert len(carry_waypoints((0, 0.15, 0.8), (0, 0.0, 0.8), FOOT, rim, d, reach=0.02)) == 3  # foot over it

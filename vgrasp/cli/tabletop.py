@@ -37,7 +37,8 @@ def register(subparsers) -> None:
         "mode the mean time, grasping error and success rate, and the entropy-weighted assessment when two or "
         "more modes ran. The object moved is the shipped pepper shaker unless --object (or the config's "
         "object_name) names another one; the tray is the shipped tray (static) unless --tray (or tray_name) "
-        "does. Same seed, same results.",
+        "does. The carry into the tray passes over its rim (a via-point above the release point, then the "
+        "descent). Same seed, same results.",
     )
     p.add_argument("--mode", choices=MODES + ("all",), default="all", help="control mode (default: all three)")
     p.add_argument("--trials", type=int, default=20, help="trials per mode (default 20, as seed 000)")

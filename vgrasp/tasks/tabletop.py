@@ -17,7 +17,12 @@ the table and is released with its bottom ``release_clearance_m`` above the tray
 highest surface of the tray's mesh over its footprint centre).
 
 The gripper executes Table II step sequences (:func:`vgrasp.gestures.actions.action_steps`) as
-Cartesian moves of its tool centre point with minimum-jerk interpolation at ``gripper_speed_m_s``.
+Cartesian moves of its tool centre point with minimum-jerk interpolation at ``gripper_speed_m_s``. A
+``move_to`` step that enters or leaves the tray (the carry of ``release-right``: from the lift to the
+release point) is planned over the rim (:func:`carry_waypoints`, :meth:`TabletopScene.carry_to`): a
+via-point above the target at the rim's top + the held object's depth below the jaws +
+:data:`CARRY_CLEARANCE_M`, then the descent — the stand-in for seed 000's planner. All three modes
+execute their actions through :func:`execute_action`, so all three carry the same way.
 
 Three control modes (seed 000 §III-A) drive it from a simulated operator
 (:mod:`vgrasp.operators.tabletop_operator`) through the real recogniser (Algorithm 1 + Table II):
@@ -106,6 +111,17 @@ SHAKER_ROLLING_FRICTION = 1e-4
 FINGER_MIN_MOVE_S = 0.1
 #: A shaker tilted less than this (degrees) still stands (the operator can grasp it again).
 UPRIGHT_MAX_DEG = 10.0
+#: Vertical clearance (m) the carry keeps between the held object's lowest point and the tray's rim top
+#: where it passes over the rim (:func:`carry_waypoints`). The via-point's height already holds the
+#: operator's positioning error of the grasp: the carry depth is the TCP's height above the table at the
+#: close (the object stood on the table; :meth:`TabletopScene.carry_depth`). What it does not know is how
+#: the object then sits in the jaws. Measured with a per-step probe over the 197 carries of a held shaker
+#: in the seed 0 / 1 / 2 studies (20 trials per mode each): its lowest point hangs within 1.6 mm of that
+#: estimate, except where a grasp taken ~12 mm too deep and ~5 mm low tilts it in the jaws (the
+#: fingertip's angled collision box): 6.4 and 7.1 mm lower. 15 mm is twice that (judgement); it keeps
+#: the carry at about the lift's height (a 48-mm grasp lifted 50 mm; the via-point 25 + 48 + 15 mm above
+#: the table) and left ≥ 9.8 mm between the shaker and the rim's top in those 197 carries.
+CARRY_CLEARANCE_M = 0.015
 #: Barycentric tolerance of :func:`surface_heights`: a line exactly on a shared edge hits both triangles.
 _BARY_TOL = 1e-9
 #: Twice the x/y-projected area (m²) below which a face counts as vertical (a 1-µm × 1-µm triangle).
@@ -464,6 +480,66 @@ def tray_fit(config: TabletopConfig | str | ObjectSpec, sim: Sim | None = None) 
     return TrayFit.from_prepared(*_prepared(spec, sim))
 
 
+def _segment_crosses_box(p0, p1, lo, hi) -> bool:
+    """Whether the 2-D segment ``p0`` → ``p1`` meets the axis-aligned box [lo, hi] (slab test)."""
+    t0, t1 = 0.0, 1.0
+    for a in range(2):
+        d = p1[a] - p0[a]
+        if abs(d) < 1e-15:
+            if not lo[a] <= p0[a] <= hi[a]:
+                return False
+            continue
+        ta, tb = sorted(((lo[a] - p0[a]) / d, (hi[a] - p0[a]) / d))
+        t0, t1 = max(t0, ta), min(t1, tb)
+        if t0 > t1:
+            return False
+    return True
+
+
+def carry_waypoints(start, target, footprint, rim_top_z: float, depth: float, reach: float = 0.0,
+                    clearance: float = CARRY_CLEARANCE_M) -> list[np.ndarray]:
+    """The TCP path of a move that may carry a held object over the tray's rim.
+
+    A move whose start or target lies over the tray's footprint, or whose straight line crosses it, but
+    not both ends over it, passes over the rim at the **carry height** ``rim_top_z + depth + clearance``
+    (TCP z; the held object's lowest point then ``clearance`` above the rim's top): when the start is
+    lower it first rises there in place, then moves level or downward to a via-point above the target, and
+    descends to the target from there. Any other move is the straight line.
+
+    Parameters
+    ----------
+    start, target
+        (3,) m, TCP positions in world.
+    footprint
+        ((2,), (2,)) m, the tray's world x/y bounding box (min, max).
+    rim_top_z
+        m, world height of the rim's top.
+    depth
+        m, how far the held object reaches below the TCP.
+    reach
+        m, how far the held object reaches sideways from the TCP: the footprint is grown by it.
+    clearance
+        m, see :data:`CARRY_CLEARANCE_M`.
+
+    Returns
+    -------
+    list of (3,) m: the points to pass through after ``start``, ending with ``target``.
+    """
+    start, target = np.asarray(start, dtype=float), np.asarray(target, dtype=float)
+    lo = np.asarray(footprint[0], dtype=float) - reach
+    hi = np.asarray(footprint[1], dtype=float) + reach
+    inside = [bool(np.all((lo <= p[:2]) & (p[:2] <= hi))) for p in (start, target)]
+    if all(inside) or not _segment_crosses_box(start[:2], target[:2], lo, hi):
+        return [target]
+    z = rim_top_z + depth + clearance
+    out = []
+    if start[2] < z:
+        out.append(np.array([start[0], start[1], z]))
+    if target[2] < z:
+        out.append(np.array([target[0], target[1], z]))
+    return out + [target]
+
+
 DEFAULT_TABLETOP = TabletopConfig()
 DEFAULT_NOISE = OperatorNoise()
 DEFAULT_TIMING = MotionTiming()
@@ -507,6 +583,7 @@ class TabletopScene:
         for j in FINGER_JOINTS:
             c.resetJointState(self.gripper, j, config.open_rad)
         self.aperture = config.open_rad
+        self.close_tcp: np.ndarray | None = None  # the TCP where the jaws last closed (carry_depth)
         self._drive_fingers(config.open_rad)
         self.cid = c.createConstraint(self.gripper, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0], [0, 0, 0], base, [0, 0, 0, 1], orn)
         c.changeConstraint(self.cid, base, orn, maxForce=config.gripper_max_force_n)
@@ -541,6 +618,43 @@ class TabletopScene:
     # -- gripper primitives (each returns its simulated duration, s) ----------------------------------
     def move_to(self, tcp, pose: str | None = None) -> float:
         """Min-jerk Cartesian move of the TCP to ``tcp`` (3,) m, reorienting to ``pose`` (slerp)."""
+        return self._segment(tcp, pose) + self._run(self.cfg.settle_s)
+
+    def move_path(self, points, pose: str | None = None) -> float:
+        """Min-jerk moves through ``points`` (each (3,) m), reorienting to ``pose`` on the first one; the
+        gripper settles once, at the end."""
+        points = list(points)
+        if not points:
+            raise ValueError("move_path needs at least one point, got none")
+        dur = self._segment(points[0], pose)
+        for p in points[1:]:
+            dur += self._segment(p, None)
+        return dur + self._run(self.cfg.settle_s)
+
+    def tray_footprint(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Where the tray stands now: its world x/y bounding box (min (2,), max (2,)) m and its rim top's
+        world z (m), from the corners of its object-frame bounding box (:attr:`TrayFit.bounds`)."""
+        pos, orn = self.tray_body.pose()
+        b = self.tray_fit.bounds
+        corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
+        w = corners @ quat_to_mat(orn).T + pos
+        return w[:, :2].min(axis=0), w[:, :2].max(axis=0), float(w[:, 2].max())
+
+    def carry_depth(self) -> float:
+        """m, how far a held object reaches below the TCP: the TCP's height above the table at the last
+        close (the object stood on the table), or before any close :meth:`TabletopConfig.grasp_height`."""
+        if self.close_tcp is not None:
+            return float(self.close_tcp[2] - self.cfg.table_top_z)
+        return self.cfg.grasp_height(self.fit)
+
+    def carry_to(self, tcp, pose: str | None = None) -> float:
+        """:meth:`move_to` ``tcp``, over the tray's rim at the carry height when the move enters or leaves
+        the tray (:func:`carry_waypoints`: depth :meth:`carry_depth`, reach half the object's footprint)."""
+        lo, hi, rim = self.tray_footprint()
+        pts = carry_waypoints(self.tcp, tcp, (lo, hi), rim, self.carry_depth(), float(np.max(self.fit.size[:2])) / 2)
+        return self.move_path(pts, pose)
+
+    def _segment(self, tcp, pose: str | None) -> float:
         cfg = self.cfg
         tcp = np.asarray(tcp, dtype=float)
         pose = pose or self.pose
@@ -561,7 +675,7 @@ class TabletopScene:
             self.sim.step(1)
         self.time_s += n * self.sim.config.timestep_s
         self.tcp, self.pose = tcp, pose
-        return n * self.sim.config.timestep_s + self._run(cfg.settle_s)
+        return n * self.sim.config.timestep_s
 
     def move(self, direction: str, distance: float) -> float:
         return self.move_to(self.tcp + distance * np.asarray(DIRECTIONS[direction]), self.pose)
@@ -589,6 +703,7 @@ class TabletopScene:
         The shift is that of the object's bounding-box centre (the point the operator aims the jaws at).
         """
         before = self.shaker_position()
+        self.close_tcp = self.tcp.copy()
         dur = self._fingers(0.0)
         after = self.shaker_position()
         axis = GRIPPER_POSES[self.pose][:, 1]
@@ -663,7 +778,7 @@ def execute_action(scene: TabletopScene, action: Action, record: Execution) -> f
             palm = action.previous_position if step.target == "previous" else action.current_position
             if palm is None:
                 continue
-            total += scene.move_to(cfg.to_robot(palm), step.pose)
+            total += scene.carry_to(cfg.to_robot(palm), step.pose)
         elif step.kind == "open":
             total += scene.open()
         elif step.kind == "close":
