@@ -373,7 +373,8 @@ def test_carry_waypoints_enter_over_the_rim(start, target, depth):
         assert vias[0][:2] == pytest.approx(start[:2])
     # leaving the tray is the same path backwards
     back = carry_waypoints(target, start, FOOT, rim, depth)
-    assert [tuple(p) for p in back[:-1]] == pytest.approx([tuple(p) for p in vias[::-1]])
+    assert len(back) == len(pts)
+    assert np.allclose(np.reshape(back[:-1], (-1, 3)), np.reshape(vias[::-1], (-1, 3)))
 
 
 def test_carry_waypoints_straight_elsewhere():
