@@ -14,6 +14,7 @@ from vgrasp.engine import GraspEngine
 from vgrasp.filters import _exceeds
 from vgrasp.gestures.grab import GestureStep, GraspFSM, HandState, _hand_values
 from vgrasp.hand import default_hand
+from vgrasp.hand.model import clip_floats
 from vgrasp.operators.scripted import POWER_GRASP, TOP_GRASP_PALM2WORLD
 from vgrasp.rules import ObjectProps
 from vgrasp.sim.hand_body import HandBody
@@ -45,33 +46,33 @@ def test_clamp_equals_model_clamp_at_the_limits_signed_zeros_nan_and_inf(body):
     rng = np.random.default_rng(3)
     for _ in range(300):
         a = _edge_angles(body.model, rng)
-        assert _bits(body._clamped(a)) == _bits(body.model.clamp(a))
+        assert _bits(body.model.clamp_list(a)) == _bits(body.model.clamp(a))
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(values=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=20, max_size=20))
 def test_clamp_equals_model_clamp_property(body, values):
-    a = np.array(values).reshape(5, 4)  # (_clamped is pure: one body serves every example)
-    assert _bits(body._clamped(a)) == _bits(body.model.clamp(a))
+    a = np.array(values).reshape(5, 4)  # (clamp_list is pure: one body serves every example)
+    assert _bits(body.model.clamp_list(a)) == _bits(body.model.clamp(a))
 
 
-def test_clamp_rule_is_np_clip_also_at_zero_limits(body):
+def test_clamp_rule_is_np_clip_also_at_zero_limits():
     """np.clip's tie and signed-zero rule (limits of ±0 do not occur in the shipped hands)."""
     lo = np.array([0.0, -0.0, -1.0, -1.0] * 5).reshape(5, 4)
     hi = np.array([1.0, 1.0, 0.0, -0.0] * 5).reshape(5, 4)
-    body._lower, body._upper = lo.ravel().tolist(), hi.ravel().tolist()
     rng = np.random.default_rng(9)
     zeros = [0.0, -0.0, 1.0, -1.0, 2.0, float("nan"), float("inf"), -float("inf")]
     for _ in range(300):
         a = rng.choice(zeros, size=(5, 4))
-        assert _bits(body._clamped(a)) == _bits(np.clip(a, lo, hi))
+        got = clip_floats(a.ravel().tolist(), lo.ravel().tolist(), hi.ravel().tolist())
+        assert _bits(got) == _bits(np.clip(a, lo, hi))
 
 
 def test_clamp_of_other_shapes_broadcasts_like_model_clamp(body):
     a = np.array([0.1, 2.0, -2.0, 0.5])  # one finger's angles for all five
-    assert _bits(body._clamped(a)) == _bits(body.model.clamp(a))
+    assert _bits(body.model.clamp_list(a)) == _bits(body.model.clamp(a))
     with pytest.raises(ValueError):
-        body._clamped(np.zeros(20))
+        body.model.clamp_list(np.zeros(20))
 
 
 def test_targets_are_the_driven_pose_and_the_clamped_angles(body):

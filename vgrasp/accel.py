@@ -8,8 +8,8 @@ pure-Python versions remain the reference definitions, tested against it frame b
   it refers anything not plainly valid to the Python parser, which names the problem;
 * the analytic retargeting of one hand (:meth:`vgrasp.hand.model.HandModel.retarget`).
 
-Set ``VGRASP_PURE=1`` in the environment to run the reference code only (e.g. to compare, or when
-the extension could not be built; then :data:`ENABLED` is False either way).
+Set ``VGRASP_PURE=1`` in the environment to run the reference code only (e.g. to compare);
+:func:`enabled` then says False, as it does when the extension was not built, and :data:`reason` why.
 """
 from __future__ import annotations
 
@@ -51,8 +51,8 @@ def _load():
     from .leap.protocol import _INT_LIMIT
     from .units import LEAP2WORLD_AXES, LEAP2WORLD_SIGN, MM, US
 
-    _accel.configure(list(LEAP2WORLD_AXES), [float(v) for v in LEAP2WORLD_SIGN], MM, US, UNIT_TOLERANCE, ZERO_VECTOR, PARALLEL_MAX,
-                     _INT_LIMIT, BORDER, HINGE_MIN_SIN, DIRECT_MIN_COS, HINGE_EPS)
+    _accel.configure(list(LEAP2WORLD_AXES), [float(v) for v in LEAP2WORLD_SIGN], MM, US, UNIT_TOLERANCE,
+                     ZERO_VECTOR, PARALLEL_MAX, _INT_LIMIT, BORDER, HINGE_MIN_SIN, DIRECT_MIN_COS, HINGE_EPS)
     return _accel
 
 

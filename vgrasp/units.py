@@ -32,7 +32,8 @@ LEAP2WORLD_ROT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 #: Python and the compiled parsers (:mod:`vgrasp.accel`) give the same bits.
 LEAP2WORLD_AXES = tuple(int(i) for i in np.argmax(np.abs(LEAP2WORLD_ROT), axis=1))
 LEAP2WORLD_SIGN = np.array([LEAP2WORLD_ROT[i, j] for i, j in enumerate(LEAP2WORLD_AXES)])
-assert np.array_equal(np.abs(LEAP2WORLD_ROT).sum(axis=1), np.ones(3)), "LEAP2WORLD_ROT must be a signed permutation"
+if not np.array_equal(np.abs(LEAP2WORLD_ROT).sum(axis=1), np.ones(3)):  # pragma: no cover - a constant
+    raise ValueError(f"LEAP2WORLD_ROT must be a signed permutation, got {LEAP2WORLD_ROT.tolist()}")
 
 
 def leap_vector_to_world(v) -> np.ndarray:
@@ -46,10 +47,14 @@ def leap_point_to_world(p_mm) -> np.ndarray:
     return leap_vector_to_world(p_mm) * MM
 
 
+def world_vector_to_leap(v) -> np.ndarray:
+    """Inverse of :func:`leap_vector_to_world`: world direction(s) ``(..., 3)`` -> Leap axes."""
+    return np.asarray(v, dtype=float) @ LEAP2WORLD_ROT
+
+
 def world_point_to_leap(p_m) -> np.ndarray:
     """Inverse of :func:`leap_point_to_world`: world metres -> Leap mm."""
-    p = np.asarray(p_m, dtype=float)
-    return (p @ LEAP2WORLD_ROT) / MM
+    return world_vector_to_leap(p_m) / MM
 
 
 def normalize(v, eps: float = 1e-12) -> np.ndarray:

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..configio import known_keys, load
 from ..leap.frame import HandFrame
-from ..units import LEAP2WORLD_ROT, MM
+from ..units import MM, world_vector_to_leap
 
 #: The label of a hand that matches no Table I row.
 NONE = "none"
@@ -197,7 +197,7 @@ class GestureFeatures:
 
 def normal_in_leap(hand: HandFrame) -> np.ndarray:
     """The palm normal ``(3,)`` back in Leap axes (inverse of the world rotation)."""
-    return np.asarray(hand.palm_normal, dtype=float) @ LEAP2WORLD_ROT
+    return world_vector_to_leap(hand.palm_normal)
 
 
 def palm_angles(normal_leap) -> tuple[float, float]:

@@ -13,8 +13,8 @@ from typing import Iterable
 
 import numpy as np
 
-from ..units import (FINGERS, LEAP2WORLD_AXES, LEAP2WORLD_SIGN, MM, US, leap_point_to_world, leap_vector_to_world, mat_to_quat,
-                     palm_basis)
+from ..units import (FINGERS, LEAP2WORLD_AXES, LEAP2WORLD_SIGN, MM, US, leap_point_to_world, leap_vector_to_world,
+                     mat_to_quat, palm_basis)
 
 #: Why a frame (or a hand in it) was dropped. Readers and filters count drops under these keys.
 DROP_REASONS: tuple[str, ...] = (
@@ -47,9 +47,10 @@ FAST_LAYOUT: dict[str, tuple[int, tuple[int, ...]]] = {
     "palm_velocity": (9, (3,)), "joints": (12, (5, 4, 3)), "palm2world": (72, (3, 3)), "palm_quat": (81, (4,)),
     "carp": (85, (5, 3)), "bases": (100, (5, 4, 3, 3)),
 }
-_FAST_FIELDS = tuple((k, slice(i, i + math.prod(sh)), sh) for k, (i, sh) in FAST_LAYOUT.items() if k not in ("carp", "bases"))
-_CARP = slice(FAST_LAYOUT["carp"][0], FAST_LAYOUT["carp"][0] + 15)
-_BASES = slice(FAST_LAYOUT["bases"][0], FAST_LAYOUT["bases"][0] + 180)
+#: name -> (slice of the data block, shape), from FAST_LAYOUT
+_FAST_PARTS = {k: (slice(i, i + math.prod(sh)), sh) for k, (i, sh) in FAST_LAYOUT.items()}
+_OPTIONAL_FAST = ("carp", "bases")  # present only when the source has them (the has_carp / has_bases flags)
+_FAST_FIELDS = tuple((k, part, sh) for k, (part, sh) in _FAST_PARTS.items() if k not in _OPTIONAL_FAST)
 
 
 class FrameError(ValueError):
@@ -268,8 +269,9 @@ class HandFrame:
         set_(self, "hand_id", hand_id)
         for name, part, shape in _FAST_FIELDS:
             set_(self, name, a[part].reshape(shape))
-        set_(self, "carp", a[_CARP].reshape(5, 3) if has_carp else None)
-        set_(self, "bases", a[_BASES].reshape(5, 4, 3, 3) if has_bases else None)
+        for name, present in zip(_OPTIONAL_FAST, (has_carp, has_bases)):
+            part, shape = _FAST_PARTS[name]
+            set_(self, name, a[part].reshape(shape) if present else None)
         set_(self, "grab_strength", grab)
         set_(self, "pinch_strength", pinch)
         set_(self, "extended", extended)

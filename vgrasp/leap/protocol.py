@@ -25,10 +25,8 @@ from __future__ import annotations
 import math
 import reprlib
 
-import numpy as np
-
 from ..accel import module as _accel_module
-from ..units import LEAP2WORLD_ROT, MM, US
+from ..units import US, world_point_to_leap, world_vector_to_leap
 from .frame import Frame, FrameError, HandFrame
 
 _repr = reprlib.Repr()
@@ -352,11 +350,11 @@ def unpack_layout2(schema: list[tuple[str, str, list[str] | None]], packed) -> d
 
 
 def _to_leap_vec(v) -> list:
-    return (np.asarray(v, dtype=float) @ LEAP2WORLD_ROT).tolist()
+    return world_vector_to_leap(v).tolist()
 
 
 def _to_leap_point(p) -> list:
-    return ((np.asarray(p, dtype=float) @ LEAP2WORLD_ROT) / MM).tolist()
+    return world_point_to_leap(p).tolist()
 
 
 def frame_to_v6(frame: Frame) -> dict:

@@ -135,8 +135,6 @@ class HandBody:
         self._kd = [self.config.finger_velocity_gain] * self.n_joints
         self._zero_rates = [0.0] * self.n_joints
         self._palm_max_force = self.config.palm_max_force_n
-        lim = model.limits.reshape(self.n_joints, 2)
-        self._lower, self._upper = lim[:, 0].tolist(), lim[:, 1].tolist()
         # The per-frame client calls, bound once: BulletClient.__getattr__ builds a new
         # functools.partial on every attribute access (~0.8 µs each).
         self._change_constraint = c.changeConstraint
@@ -147,7 +145,7 @@ class HandBody:
         # the targets as plain floats (what drive sends and check compares); target_position and
         # target_angles build arrays from them when read
         self._target_pos: list[float] = [float(v) for v in palm_position]
-        self._target_q: list[float] = [0.0] * self.n_joints if angles is None else self._clamped(angles)
+        self._target_q: list[float] = [0.0] * self.n_joints if angles is None else self.model.clamp_list(angles)
         self._target_arrays: tuple[np.ndarray, np.ndarray] | None = None
         self.target_orientation = orn
         self.reset_to(palm_position, palm2world, self.target_angles)
@@ -168,19 +166,6 @@ class HandBody:
                                    np.array(self._target_q, dtype=float).reshape(5, 4))
         return self._target_arrays
 
-    def _clamped(self, angles) -> list[float]:
-        """``model.clamp(angles)`` as 20 plain floats (row-major), the same values bit for bit.
-
-        Per-frame path: plain floats instead of ``np.clip`` (~2.5 µs). The rule is ``np.clip``'s:
-        ``max(a, lo)`` keeps ``a`` only when ``a > lo`` (or NaN), then ``min(., hi)`` keeps it only
-        when ``< hi`` (or NaN) — so ties and signed zeros come out as numpy's do.
-        """
-        a = np.asarray(angles, dtype=float)
-        if a.shape != (5, 4):  # broadcasting (or its error) exactly as model.clamp does it
-            return self.model.clamp(a).ravel().tolist()
-        return [lo if x <= lo else hi if x >= hi else x
-                for x, lo, hi in zip(a.ravel().tolist(), self._lower, self._upper)]
-
     # -- driving ---------------------------------------------------------------------------------
     def drive(self, palm_position, palm2world, angles, angle_rates=None, palm_quat=None) -> None:
         """Set the targets: palm pose (constraint) and joint angles (motors), clamped to the limits.
@@ -190,7 +175,7 @@ class HandBody:
         orn = mat_to_quat(palm2world) if palm_quat is None else palm_quat
         # plain Python floats: PyBullet converts them faster than numpy scalars (per-frame path)
         pos = np.asarray(palm_position, dtype=float).tolist()
-        q = self._clamped(angles)
+        q = self.model.clamp_list(angles)
         self._target_pos, self._target_q, self._target_arrays = pos, q, None
         self.target_orientation = orn
         self._change_constraint(self.constraint, pos, jointChildFrameOrientation=orn.tolist(),
@@ -203,7 +188,7 @@ class HandBody:
         """Teleport the hand to a pose (zero velocity) and make it the target."""
         c = self.sim.client
         orn = mat_to_quat(palm2world)
-        q = self._clamped(angles)
+        q = self.model.clamp_list(angles)
         c.resetBasePositionAndOrientation(self.body, list(palm_position), orn.tolist())
         c.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
         for j, a in zip(self.joints, q):

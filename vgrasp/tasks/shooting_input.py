@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..hand import default_hand
 from ..hand.calibrate import DEFAULT_CALIBRATION_FRAMES, MIN_FRAMES
 from ..leap.frame import Frame, HandFrame
 from .shooting import (
@@ -391,20 +392,6 @@ class _Source:
     t_first: float | None = None  # live: the stream's first frame (s), where the warm-up began
 
 
-class _Defaults:
-    """The side's shipped default model, loaded once."""
-
-    def __init__(self):
-        self._m: dict = {}
-
-    def __call__(self, side: str):
-        from ..hand import default_hand
-
-        if side not in self._m:
-            self._m[side] = default_hand(side)
-        return self._m[side]
-
-
 def _recording_source(hand_input: HandInput) -> _Source:
     from ..hand import group_hands
     from ..leap.playback import read_recording
@@ -413,23 +400,22 @@ def _recording_source(hand_input: HandInput) -> _Source:
     given = None if hand_input.hand_model is None else load_hand_model(hand_input.hand_model, hand_input.side)
     rec = read_recording(hand_input.source)
     side = _first_side(rec.frames, hand_input.side or (given.side if given is not None else None))
-    default = _Defaults()
     info = {"layout": rec.layout, "fps": round(float(rec.fps), 4), "duration_s": round(float(rec.duration_s), 6),
             "frames": len(rec.frames)}
     if given is not None:
         info["calibration"] = _file_info(given, hand_input.hand_model)
         return _Source(looped(rec.frames), side, given,
-                       lambda h: given if h.side == side else default(h.side), info, rec=rec)
+                       lambda h: given if h.side == side else default_hand(h.side), info, rec=rec)
     models = calibrate_all(rec.frames)
     counts = {k: len(v) for k, v in group_hands(rec.frames).items()}
-    model = next((m for (s, _), m in models.items() if s == side), default(side))
+    model = next((m for (s, _), m in models.items() if s == side), default_hand(side))
     info["calibration"] = {
         "frames": sum(c for (s, _), c in counts.items() if s == side),
         "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "per_hand_id",
         "per_hand": [{"side": s, "hand_id": hid, "frames": counts[(s, hid)],
                       "thumb_metacarpal_mm": _mm(m.thumb_metacarpal)} for (s, hid), m in models.items()]}
     return _Source(looped(rec.frames), side, model,
-                   lambda h: models.get((h.side, h.hand_id)) or default(h.side), info, rec=rec)
+                   lambda h: models.get((h.side, h.hand_id)) or default_hand(h.side), info, rec=rec)
 
 
 def _live_source(hand_input: HandInput, on_calibration=None) -> _Source:
@@ -442,11 +428,10 @@ def _live_source(hand_input: HandInput, on_calibration=None) -> _Source:
         first = next(stream)  # raises LeapConnectionError (an InputError) when no service answers
         side = hand_input.side or (given.side if given is not None else first.hands[0].side)
         frames = _chain(first, stream)
-        default = _Defaults()
         if given is not None:
             model, calib = given, _file_info(given, hand_input.hand_model)
         elif hand_input.calibration_frames == 0:
-            model = default(side)
+            model = default_hand(side)
             calib = {"frames": 0, "thumb_metacarpal_mm": _mm(model.thumb_metacarpal), "model": "default",
                      "reason": "calibration_frames = 0 (no warm-up)"}
         else:
@@ -454,14 +439,14 @@ def _live_source(hand_input: HandInput, on_calibration=None) -> _Source:
             if on_calibration is not None:
                 on_calibration("start", {"side": side, "frames": n})
             hands, skipped = warmup_hands(frames, side, n, timeout_s=hand_input.connect_timeout_s)
-            model, calib = warmup_model(hands, default(side))
+            model, calib = warmup_model(hands, default_hand(side))
             calib["skipped_frames"] = skipped
         if on_calibration is not None:
             on_calibration("done", dict(calib))
     except BaseException:
         live.close()
         raise
-    return _Source(frames, side, model, lambda h: model if h.side == side else default(h.side),
+    return _Source(frames, side, model, lambda h: model if h.side == side else default_hand(h.side),
                    {"calibration": calib}, live=live, t_first=first.timestamp)
 
 
