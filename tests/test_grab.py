@@ -25,8 +25,10 @@ from vgrasp.units import mat_to_quat, quat_mul, quat_to_mat, rot_x, rot_z
 
 from conftest import recording
 
-M = 0.04  # thumb metacarpal length used in the hand-made sequences
-CFG = GraspConfig()
+M = 0.04  # the scale length used in the hand-made sequences
+# the seed's values (eq 2, thresholds × m) the hand-made sequences are written for
+SEED = dict(gesture_scale="m", pinch_value="mean", alpha=1.56, beta=2.36, pinch_alpha=1.78, pinch_beta=1.90)
+CFG = GraspConfig(**SEED)
 GT, RT = CFG.alpha * M, CFG.beta * M
 
 
@@ -71,7 +73,7 @@ def test_fsm_hysteresis_enter_below_gt_leave_at_rt():
 
 
 def test_fsm_two_gestures_active_one_and_handover():
-    cfg = GraspConfig()
+    cfg = CFG
     fsm = GraspFSM(M, cfg)
     pgt, prt = cfg.pinch_alpha * M, cfg.pinch_beta * M
     s = fsm.update_values(0.00, 0.09, pgt - 1e-3, (0, 0, 0), (0, 0, 0, 1))
@@ -179,7 +181,7 @@ def test_gesture_agreement_on_made_frames():
         h = HandFrame(h.side, h.hand_id, h.palm_position, h.palm_normal, h.palm_direction, h.palm_velocity,
                       h.joints, grab_strength=g, pinch_strength=0.0)
         frames.append(Frame(i * 0.01, i, (h,)))
-    out = gesture_agreement(frames, M)
+    out = gesture_agreement(frames, M, CFG)
     assert out["grab_agreement"] == 1.0 and out["frames"] == 10 and out["grab_frames_device"] == 4
     # the fist also brings the tips together (pinch value 2·0.03·sin…) -> the FSM's pinch latch is on
     # for those 4 frames while the device says no pinch

@@ -30,6 +30,12 @@ PAIRINGS: tuple[str, ...] = ("all-pairs", "opposition")
 #: Rule 2 threshold modes: ``"fixed"`` uses ``angle_deg``; ``"friction"`` derives θ from the pair's μ
 #: (:func:`friction_angle_deg`), ignoring ``angle_deg``.
 ANGLE_MODES: tuple[str, ...] = ("fixed", "friction")
+#: What the gesture thresholds are multiples of: ``"m"`` the thumb metacarpal (seed 001 eq 3), ``"index"``
+#: the calibrated index finger length (proximal + middle + distal bone; docs/rules.md, "Choosing α and β").
+GESTURE_SCALES: tuple[str, ...] = ("m", "index")
+#: The pinch value: ``"mean"`` seed 001 eq 2 (mean distance of the four tips to the thumb tip),
+#: ``"nearest"`` the distance to the nearest tip (the device's own pinch, docs/rules.md).
+PINCH_VALUES: tuple[str, ...] = ("mean", "nearest")
 _MATERIAL_KEYS = ("angle_deg", "friction", "angle_mode")
 #: Rule 2's threshold θ lies strictly between 0° and 180° (a pair "passes" when its normal angle is > θ,
 #: so θ = 180° could never pass and θ = 0° would pass every pair that is not exactly parallel).
@@ -105,9 +111,13 @@ class GraspConfig(Config):
     Holding and gestures (seed 001 §3)
     ----------------------------------
     hold_grace_s : s, how long the rules may fail (tracking loss included) before a held object is released.
-    alpha, beta : grab-gesture threshold constants, G_T = α·m, R_T = β·m (β ≥ α), m = thumb metacarpal length.
+    alpha, beta : grab-gesture threshold constants, G_T = α·s, R_T = β·s (β ≥ α), s = the hand's scale length
+        (``gesture_scale``: the seed's thumb metacarpal length m, or the index finger length).
     pinch_alpha, pinch_beta : the same for the pinch gesture (the seed uses one pair for both; eq 2's
         scale differs between a fist and a pinch, so they are separate here, docs/rules.md).
+    gesture_scale : what the thresholds are multiples of: ``"m"`` (the thumb metacarpal, seed 001 eq 3) or
+        ``"index"`` (the calibrated index finger length), see :data:`GESTURE_SCALES`.
+    pinch_value : ``"mean"`` (seed 001 eq 2) or ``"nearest"`` (the thumb tip to the nearest other tip).
     slope_threshold : S_T in m/s; snapback stops walking back at a state whose slope |dGV/dt| < S_T.
     history_n : N, hand states kept for snapback.
     v_cutoff : m, seed 001 eqs 5–6: a frame whose palm is this far from the mean of the last five
@@ -155,6 +165,12 @@ class GraspConfig(Config):
     # mean of its last five positions; the largest V_i on the shared recordings is 17 mm (grab.json).
     v_cutoff: float = number(0.05, gt=0, unit="m")
     materials: Mapping[str, MaterialOverride] = tables(MaterialOverride)
+    # m and eq 2: the seed's (eq 3, eq 2). The index finger with the nearest tip follows the device's pinch flag
+    # in every leave-one-recording-out fold (worst 0.985 against eq 2's 0.599) but the nearest tip stays apart
+    # in a power grasp around an object, which eq 2's latch lets the engine attach (docs/rules.md, "Choosing
+    # α and β"); that choice is experiments/rules/gesture_device_agreement.toml.
+    gesture_scale: str = choice("m", GESTURE_SCALES)
+    pinch_value: str = choice("mean", PINCH_VALUES)
 
     what = "grasp config"
 

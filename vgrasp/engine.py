@@ -38,7 +38,7 @@ import pybullet
 
 from .config import GraspConfig
 from .contacts import ContactSet, FingerContacts, aggregate_by_finger, contacts_from_pybullet
-from .gestures.grab import GraspFSM, HandState, apply_snapback
+from .gestures.grab import GraspFSM, HandState, apply_snapback, scale_length
 from .leap.frame import Frame
 from .rules import ObjectProps, evaluate
 from .tracking import HandTracker
@@ -185,7 +185,7 @@ class GraspEngine:
             # object stays held; from now on the rules (and their grace period) decide its release
             # until the new FSM has entered and left the gesture state.
             s.hand_id = hand.hand_id
-            s.fsm = GraspFSM(body.model.thumb_metacarpal, self.config)
+            s.fsm = GraspFSM(scale_length(body.model, self.config), self.config)
             s.last_velocity = None
         return s
 

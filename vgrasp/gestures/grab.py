@@ -2,11 +2,14 @@
 
 * :func:`grab_value` — eq 1, ``g_c = mean_i |F_i − C|`` over the five fingertips F_i and the palm
   centre C (m); :func:`pinch_value` — eq 2, ``g_p = mean_{i=2..5} |F_i − F_1|`` (thumb tip F_1).
-* Thresholds (eqs 3–4): ``G_T = α·m``, ``R_T = β·m`` with m the thumb metacarpal length (Leap's thumb
-  *proximal* bone, mcp→pip; docs/conventions.md), from calibration. The seed uses one α, β for both gestures;
-  here pinch has its own constants (``pinch_alpha``, ``pinch_beta``, default chosen on the shared
-  recordings, docs/rules.md) because eq 2 averages over four fingers and reaches far lower values in
-  a fist than in a thumb–index pinch.
+  :func:`pinch_nearest_value` — the thumb tip's distance to the *nearest* of the four other tips (the
+  device's own pinch: "between the thumb and any other finger", docs/rules.md), chosen with
+  ``GraspConfig.pinch_value``.
+* Thresholds (eqs 3–4): ``G_T = α·s``, ``R_T = β·s`` with s the hand's scale length from calibration
+  (``GraspConfig.gesture_scale``, :func:`scale_length`): ``"m"`` the seed's thumb metacarpal length (Leap's
+  thumb *proximal* bone, mcp→pip; docs/conventions.md), ``"index"`` the calibrated index finger length
+  (proximal + middle + distal bone). The seed uses one α, β for both gestures; here pinch has its own
+  constants (``pinch_alpha``, ``pinch_beta``, default chosen on the shared recordings, docs/rules.md).
 * :class:`GraspFSM` — states released (S2), gesture (S1), moving-with-object (S3, set by the engine
   on attach). Each gesture has its own hysteresis latch: it turns on when its value drops below
   G_T and off only when it rises to ≥ R_T. The FSM is in the gesture state while any latch is on;
@@ -30,7 +33,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..config import GraspConfig
+from ..config import GESTURE_SCALES, PINCH_VALUES, GraspConfig
 from ..leap.frame import Frame, HandFrame
 from ..units import quat_inv, quat_mul, quat_to_mat
 
@@ -66,25 +69,36 @@ def pinch_value(hand: HandFrame) -> float:
     return _hand_values(hand)[1]
 
 
-def _hand_values(hand: HandFrame) -> tuple[float, float]:
-    """Both values in plain floats (the FSM computes them for every frame)."""
+def pinch_nearest_value(hand: HandFrame) -> float:
+    """Distance (m) of the thumb tip to the nearest of the index..pinky tips (``pinch_value = "nearest"``)."""
+    return _hand_values(hand, nearest=True)[1]
+
+
+def _hand_values(hand: HandFrame, nearest: bool = False) -> tuple[float, float]:
+    """Both values in plain floats (the FSM computes them for every frame); the pinch value is eq 2's
+    mean, or with ``nearest`` the distance to the nearest tip."""
     tips = hand.joints[:, 3].tolist()
     cx, cy, cz = hand.palm_position.tolist()
     tx, ty, tz = tips[0]
     sqrt = math.sqrt
     # sums of lists, not of generators (the same terms in the same order; cheaper per frame)
     gc = sum([sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) for x, y, z in tips]) / 5.0
-    gp = sum([sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2) for x, y, z in tips[1:]]) / 4.0
+    d = [sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2) for x, y, z in tips[1:]]
+    gp = min(d) if nearest else sum(d) / 4.0
     return gc, gp
 
 
-def gesture_values(joints, palm_position) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised eqs 1–2: ``joints (..., 5, 4, 3)`` m, ``palm_position (..., 3)`` m → ``(g_c, g_p)`` each ``(...)``."""
+def gesture_values(joints, palm_position, pinch: str = "mean") -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised eqs 1–2: ``joints (..., 5, 4, 3)`` m, ``palm_position (..., 3)`` m → ``(g_c, g_p)`` each ``(...)``;
+    ``pinch``: ``"mean"`` (eq 2) or ``"nearest"`` (:func:`pinch_nearest_value`)."""
+    if pinch not in PINCH_VALUES:
+        raise ValueError(f"pinch must be one of {list(PINCH_VALUES)}, got {pinch!r:.40}")
     j = np.asarray(joints, dtype=float)
     c = np.asarray(palm_position, dtype=float)
     tips = j[..., :, 3, :]
     gc = np.linalg.norm(tips - c[..., None, :], axis=-1).mean(axis=-1)
-    gp = np.linalg.norm(tips[..., 1:, :] - tips[..., :1, :], axis=-1).mean(axis=-1)
+    d = np.linalg.norm(tips[..., 1:, :] - tips[..., :1, :], axis=-1)
+    gp = d.min(axis=-1) if pinch == "nearest" else d.mean(axis=-1)
     return gc, gp
 
 
@@ -93,11 +107,24 @@ def thumb_metacarpal_length(hand: HandFrame) -> float:
     return float(np.linalg.norm(hand.joints[0, 1] - hand.joints[0, 0]))
 
 
-def thresholds_for(m: float, config: GraspConfig) -> dict[str, "Thresholds"]:
-    """Per-gesture thresholds of one hand: ``{"grab": α·m, β·m, "pinch": α_p·m, β_p·m}``."""
+def index_finger_length(hand: HandFrame) -> float:
+    """The index finger's length (m): its proximal + middle + distal bone, mcp→pip→dip→tip."""
+    return float(np.linalg.norm(np.diff(hand.joints[1], axis=0), axis=1).sum())
+
+
+def scale_length(model, config: GraspConfig) -> float:
+    """The length (m) a calibrated :class:`~vgrasp.hand.HandModel` 's thresholds are multiples of:
+    ``config.gesture_scale`` ``"m"`` → its thumb metacarpal, ``"index"`` → its index finger's three bones."""
+    if config.gesture_scale == "m":
+        return model.thumb_metacarpal
+    return float(np.sum(model.fingers[1].lengths))
+
+
+def thresholds_for(scale: float, config: GraspConfig) -> dict[str, "Thresholds"]:
+    """Per-gesture thresholds of one hand: ``{"grab": α·s, β·s, "pinch": α_p·s, β_p·s}`` (s = :func:`scale_length`)."""
     return {
-        "grab": Thresholds.from_m(m, config.alpha, config.beta),
-        "pinch": Thresholds.from_m(m, config.pinch_alpha, config.pinch_beta),
+        "grab": Thresholds.from_m(scale, config.alpha, config.beta),
+        "pinch": Thresholds.from_m(scale, config.pinch_alpha, config.pinch_beta),
     }
 
 
@@ -119,7 +146,8 @@ class Thresholds:
     @classmethod
     def from_m(cls, m: float, alpha: float, beta: float) -> "Thresholds":
         if not (isinstance(m, (int, float)) and math.isfinite(m) and m > 0):
-            raise ValueError(f"thumb metacarpal length m must be > 0 m, got {m!r:.40}")
+            raise ValueError(f"the hand's scale length (m or the index finger, GraspConfig.gesture_scale) must be "
+                             f"> 0 m, got {m!r:.40}")
         return cls(alpha * m, beta * m)
 
 
@@ -299,16 +327,20 @@ class GraspFSM:
 
     Parameters
     ----------
-    m : float
-        The hand's thumb metacarpal length (m), from calibration (per hand id, docs/conventions.md).
+    scale : float
+        The hand's scale length (m) the thresholds are multiples of, from calibration (per hand id,
+        docs/conventions.md): :func:`scale_length` of the calibrated model — the thumb metacarpal m or
+        the index finger's length, as ``config.gesture_scale`` says.
     config : GraspConfig
-        α, β (grab) and α_p, β_p (pinch) thresholds, S_T (slope_threshold) and N (history_n).
+        α, β (grab) and α_p, β_p (pinch) thresholds, the pinch value (``pinch_value``), S_T
+        (slope_threshold) and N (history_n).
     """
 
-    def __init__(self, m: float, config: GraspConfig | None = None):
+    def __init__(self, scale: float, config: GraspConfig | None = None):
         self.config = config or GraspConfig()
-        self.thresholds = thresholds_for(m, self.config)
-        self.m = float(m)
+        self.thresholds = thresholds_for(scale, self.config)
+        self.scale = float(scale)
+        self._nearest = self.config.pinch_value == "nearest"
         self.history = SnapbackHistory(self.config.history_n)
         self.reset()
 
@@ -347,11 +379,12 @@ class GraspFSM:
 
     def update(self, hand: HandFrame, timestamp: float) -> GestureStep:
         """Feed one frame's hand (the same physical hand every call)."""
-        g_c, g_p = _hand_values(hand)
+        g_c, g_p = _hand_values(hand, self._nearest)
         return self.update_values(timestamp, g_c, g_p, hand.palm_position, hand.palm_quat)
 
     def update_values(self, timestamp: float, g_c: float, g_p: float, position, rotation) -> GestureStep:
-        """Feed one frame as values: time (s), eqs 1–2 values (m), palm position (3,) m and quaternion (4,)."""
+        """Feed one frame as values: time (s), the grab and pinch values (m; the pinch value as
+        ``config.pinch_value`` defines it), palm position (3,) m and quaternion (4,)."""
         t = float(timestamp)
         g_c, g_p = float(g_c), float(g_p)
         if not (math.isfinite(t) and math.isfinite(g_c) and math.isfinite(g_p)):
@@ -439,8 +472,9 @@ def value_latch(values: Iterable[float], grab_t: float, release_t: float) -> np.
 class HandTrack:
     """One hand id's valid frames as arrays (for the agreement measure and the α/β search).
 
-    key : (side, hand_id); t : (n,) s; g_c, g_p : (n,) m; grab, pinch : (n,) device strengths;
-    m : thumb metacarpal length (m) used for this hand.
+    key : (side, hand_id); t : (n,) s; g_c, g_p : (n,) m (eqs 1–2); g_pn : (n,) m, the nearest-tip pinch
+    value; grab, pinch : (n,) device strengths; m : thumb metacarpal length (m) used for this hand;
+    index : its index finger length (m).
     """
 
     key: tuple[str, int]
@@ -450,16 +484,33 @@ class HandTrack:
     grab: np.ndarray
     pinch: np.ndarray
     m: float
+    g_pn: np.ndarray
+    index: float
+
+    def scale(self, kind: str) -> float:
+        """The scale length of ``GraspConfig.gesture_scale`` kind ``kind`` (``"m"`` or ``"index"``)."""
+        if kind not in GESTURE_SCALES:
+            raise ValueError(f"gesture scale must be one of {list(GESTURE_SCALES)}, got {kind!r:.40}")
+        return self.m if kind == "m" else self.index
+
+    def pinch_values(self, kind: str) -> np.ndarray:
+        """The pinch values of ``GraspConfig.pinch_value`` kind ``kind`` (``"mean"``: eq 2, or ``"nearest"``)."""
+        if kind not in PINCH_VALUES:
+            raise ValueError(f"pinch value must be one of {list(PINCH_VALUES)}, got {kind!r:.40}")
+        return self.g_p if kind == "mean" else self.g_pn
 
 
 def hand_tracks(
-    frames: Sequence[Frame], m: float | Mapping[tuple[str, int], float] | None = None
+    frames: Sequence[Frame], m: float | Mapping[tuple[str, int], float] | None = None,
+    index: float | Mapping[tuple[str, int], float] | None = None,
 ) -> list[HandTrack]:
     """Split frames into per-hand-id tracks (docs/conventions.md: calibrate per hand id).
 
     ``m``: one length for every hand, a mapping ``{(side, hand_id): m}``, or None — then each hand
-    id's m is the median thumb metacarpal length over its own frames. Hands without the device's
-    grab or pinch strength are skipped (they cannot be compared).
+    id's m is the median thumb metacarpal length over its own frames; ``index`` the same for the index
+    finger length (the median of :func:`index_finger_length`; Leap's bone lengths are constant within
+    a hand id, so the median equals the calibrated model's). Hands without the device's grab or pinch
+    strength are skipped (they cannot be compared).
     """
     groups: dict[tuple[str, int], list[tuple[float, HandFrame]]] = {}
     for f in frames:
@@ -467,21 +518,26 @@ def hand_tracks(
             if h.grab_strength is None or h.pinch_strength is None:
                 continue
             groups.setdefault((h.side, h.hand_id), []).append((f.timestamp, h))
+    def length(given, key, hands, measure, what) -> float:
+        if given is None:
+            return float(np.median([measure(h) for h in hands]))
+        if isinstance(given, Mapping):
+            if key not in given:
+                raise ValueError(f"no {what} for hand {key}, have {sorted(given)}")
+            return float(given[key])
+        return float(given)
+
     out = []
     for key, items in groups.items():
         hands = [h for _, h in items]
-        if m is None:
-            mm = float(np.median([thumb_metacarpal_length(h) for h in hands]))
-        elif isinstance(m, Mapping):
-            if key not in m:
-                raise ValueError(f"no thumb metacarpal length for hand {key}, have {sorted(m)}")
-            mm = float(m[key])
-        else:
-            mm = float(m)
-        gc, gp = gesture_values(np.stack([h.joints for h in hands]), np.stack([h.palm_position for h in hands]))
+        joints, palms = np.stack([h.joints for h in hands]), np.stack([h.palm_position for h in hands])
+        gc, gp = gesture_values(joints, palms)
+        _, gpn = gesture_values(joints, palms, "nearest")
         out.append(HandTrack(
             key, np.array([t for t, _ in items]), gc, gp,
-            np.array([h.grab_strength for h in hands]), np.array([h.pinch_strength for h in hands]), mm,
+            np.array([h.grab_strength for h in hands]), np.array([h.pinch_strength for h in hands]),
+            length(m, key, hands, thumb_metacarpal_length, "thumb metacarpal length"), gpn,
+            length(index, key, hands, index_finger_length, "index finger length"),
         ))
     return out
 
@@ -499,25 +555,20 @@ def value_latch_grid(values, grab_ts, release_ts) -> np.ndarray:
     return out
 
 
-def track_agreement(
-    track: HandTrack, alpha: float, beta: float, pinch_alpha: float | None = None, pinch_beta: float | None = None
-) -> tuple[int, int, int]:
-    """``(frames, grab frames agreeing, pinch frames agreeing)`` of one track.
-
-    Grab uses α, β; pinch uses ``pinch_alpha``, ``pinch_beta`` (default: α, β).
-    """
-    tg = Thresholds.from_m(track.m, alpha, beta)
-    tp = Thresholds.from_m(track.m, alpha if pinch_alpha is None else pinch_alpha, beta if pinch_beta is None else pinch_beta)
+def track_agreement(track: HandTrack, config: GraspConfig) -> tuple[int, int, int]:
+    """``(frames, grab frames agreeing, pinch frames agreeing)`` of one track, with the config's
+    thresholds, scale length (``gesture_scale``) and pinch value (``pinch_value``)."""
+    th = thresholds_for(track.scale(config.gesture_scale), config)
     dg = device_latch(track.grab)
     dp = device_latch(track.pinch)
-    fg = value_latch(track.g_c, tg.grab_t, tg.release_t)
-    fp = value_latch(track.g_p, tp.grab_t, tp.release_t)
+    fg = value_latch(track.g_c, th["grab"].grab_t, th["grab"].release_t)
+    fp = value_latch(track.pinch_values(config.pinch_value), th["pinch"].grab_t, th["pinch"].release_t)
     return len(track.t), int(np.sum(dg == fg)), int(np.sum(dp == fp))
 
 
 def gesture_agreement(
     frames: Sequence[Frame],
-    m: float | Mapping[tuple[str, int], float] | None = None,
+    scale: float | Mapping[tuple[str, int], float] | None = None,
     config: GraspConfig | None = None,
 ) -> dict[str, float | int]:
     """Share of valid hand-frames on which the FSM's grab (pinch) latch equals the device's flag.
@@ -525,8 +576,9 @@ def gesture_agreement(
     Parameters
     ----------
     frames : valid frames (e.g. ``read_recording(path).frames``)
-    m : thumb metacarpal length(s), see :func:`hand_tracks` (None = measured per hand id)
-    config : α, β (grab) and α_p, β_p (pinch)
+    scale : the scale length(s) of ``config.gesture_scale``'s kind (m or the index finger length), see
+        :func:`hand_tracks` (None = measured per hand id)
+    config : α, β (grab), α_p, β_p (pinch), ``gesture_scale`` and ``pinch_value``
 
     Returns
     -------
@@ -542,10 +594,10 @@ def gesture_agreement(
     with two hands counts each hand.
     """
     cfg = config or GraspConfig()
-    tracks = hand_tracks(frames, m)
+    tracks = hand_tracks(frames, scale, None) if cfg.gesture_scale == "m" else hand_tracks(frames, None, scale)
     n = ag = ap = dg = dp = 0
     for tr in tracks:
-        k, a, b = track_agreement(tr, cfg.alpha, cfg.beta, cfg.pinch_alpha, cfg.pinch_beta)
+        k, a, b = track_agreement(tr, cfg)
         n, ag, ap = n + k, ag + a, ap + b
         dg += int(device_latch(tr.grab).sum())
         dp += int(device_latch(tr.pinch).sum())
