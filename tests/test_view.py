@@ -22,6 +22,7 @@ import pytest
 from conftest import recording
 from vgrasp.replay import replay
 from vgrasp.view.export import write_export
+from vgrasp.view import feed as feed_module
 from vgrasp.view.feed import HEADER_FLOATS, ViewFeed
 from vgrasp.view.server import ViewServer
 
@@ -249,6 +250,53 @@ def test_frames_carry_what_pybullet_reads_now_and_the_state_the_engine_holds(nam
     feed.publish = check
     replay(recording(name), hand="right", scene=scene, view=feed)
     assert checked["frames"] == feed.frame_no > 100 and checked["contacts"] > 10 and checked["reasons"] > 10
+
+
+def _ws_messages(server, until, timeout_s: float = 10.0) -> list:
+    """Messages a WebSocket client of ``server`` receives until ``until(messages)`` holds."""
+    from websockets.sync.client import connect
+
+    got: list = []
+    with connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=timeout_s) as ws:
+        while not until(got):
+            msg = ws.recv(timeout=timeout_s)
+            got.append(json.loads(msg) if isinstance(msg, str) else msg)
+    return got
+
+
+@pytest.mark.parametrize("kept", [1, 3])
+def test_the_feed_keeps_only_the_latest_events_for_a_page(monkeypatch, kept):
+    """A live session runs for hours: the feed keeps its last VIEW_EVENTS events (numbered by seq), a page
+    that connects late is sent those."""
+    monkeypatch.setattr(feed_module, "VIEW_EVENTS", kept)
+    feed = ViewFeed()
+    events = replay(recording("grab.json.lz"), hand="right", scene="grab_demo", view=feed).report["events"]
+    n = len(events)
+    assert n > kept
+    assert feed.events_total == n and len(feed.events) == kept
+    assert [d["seq"] for d in feed.events] == list(range(n - kept, n))
+    assert [d["event"] for d in feed.events] == [e["event"] for e in events[-kept:]]
+    assert feed.events_since(0) == (list(feed.events), n)  # the older ones are gone
+    assert feed.events_since(n - 1) == ([feed.events[-1]], n) and feed.events_since(n) == ([], n)
+    assert feed.scene["max_events"] == kept
+    with ViewServer(feed) as server:
+        got = _ws_messages(server, lambda m: any(isinstance(x, bytes) for x in m))
+    sent = [e for m in got if isinstance(m, dict) and m["type"] == "events" for e in m["events"]]
+    assert [e["seq"] for e in sent] == list(range(n - kept, n))
+
+
+def test_a_late_page_shows_the_latest_events_only(browser, monkeypatch):
+    monkeypatch.setattr(feed_module, "VIEW_EVENTS", 3)
+    feed = ViewFeed()
+    events = replay(recording("grab.json.lz"), hand="right", scene="grab_demo", view=feed).report["events"]
+    with ViewServer(feed) as server:
+        page = browser.new_page(viewport=VIEWPORT)
+        page.goto(server.url)
+        _wait_scene(page)
+        page.wait_for_function("document.querySelectorAll('#log .event').length === 3", timeout=10000)
+        shown = page.evaluate("[...document.querySelectorAll('#log .event')].map((e) => e.className)")
+        page.close()
+    assert shown == [f"event {e['event']}" for e in events[-3:]]
 
 
 def test_cli_prints_the_view_url_first_on_stderr(tmp_path):

@@ -2,10 +2,11 @@
 
 Messages (docs/view.md):
 
-- ``{"type": "scene", "nodes": [...], "shapes": [...]}`` (JSON text, once, and again when a hand body
-  appears): a *node* is one rigid part (a body's base or one of its links) whose pose the frames carry; a
-  *shape* is a visual shape of a node (box, sphere, capsule, cylinder, plane, or a mesh as base64 float32
-  vertices and uint32 faces) with its transform relative to the node's centre-of-mass frame and its colour;
+- ``{"type": "scene", "nodes": [...], "shapes": [...], "max_events": int}`` (JSON text, once, and again when a
+  hand body appears; ``max_events``: the page's event log length, :data:`VIEW_EVENTS`): a *node* is one rigid
+  part (a body's base or one of its links) whose pose the frames carry; a *shape* is a visual shape of a node
+  (box, sphere, capsule, cylinder, plane, or a mesh as base64 float32 vertices and uint32 faces) with its
+  transform relative to the node's centre-of-mass frame and its colour;
 - a frame (binary, little-endian float32): :data:`HEADER_FLOATS` header floats ``[version, t, frame, nodes,
   ghost points, contacts, paused, 0]``, then 7 floats per node (position m, quaternion xyzw: the PyBullet
   centre-of-mass frame), 3 per tracked-hand point (:data:`GHOST_POINTS` per side, right then left, NaN when
@@ -13,7 +14,7 @@ Messages (docs/view.md):
   object, normal on the object, m);
 - ``{"type": "state", ...}`` (JSON text, when it changes): per side the FSM state, the held object and the
   rules' verdict and reasons (the engine's explain record); ``{"type": "events", "events": [...]}``: new
-  engine event records.
+  engine event records, each with its ``seq`` (a client that connects late gets the last :data:`VIEW_EVENTS`).
 
 :class:`ViewFeed` keeps the latest of each for the server (latest frame wins) and, with ``keep=True``,
 every frame for an export; the session calls :meth:`ViewFeed.publish` after each frame. The page can only
@@ -22,6 +23,7 @@ pause, resume and step (:meth:`ViewFeed.command`); anything else it sends is cou
 from __future__ import annotations
 
 import base64
+import collections
 import json
 import struct
 import threading
@@ -46,6 +48,12 @@ MAX_CONTACTS = 64
 GEOMETRY = {2: "sphere", 3: "box", 4: "cylinder", 5: "mesh", 6: "plane", 7: "capsule"}
 #: Commands the page may send.
 COMMANDS = ("pause", "resume", "step")
+#: Events the feed keeps for a page (the latest; a page that connects late gets these, and its log shows at
+#: most these): a live session runs for hours and its event list must not grow with it. Judgement: a grasp
+#: of the shared recordings makes 10-13 events (gesture, attach, rules_failing..., release, snapback), so
+#: 200 keeps the last ~15 grasps, several screens of the page's log. An export (``keep=True``) keeps every
+#: event of its (finite) run.
+VIEW_EVENTS = 200
 #: Roles of bodies nothing moves (scene files' ground and table): their poses are read once per scene.
 STATIC_ROLES = ("ground", "table")
 _BASE, _LINKS, _STATIC = 0, 1, 2  # kinds of the per-frame read-out's steps (ViewFeed._bind)
@@ -111,7 +119,7 @@ def describe(session) -> tuple[dict, list[tuple[int, int]]]:
             elif shape["geom"] == "mesh":
                 shape["mesh"] = _mesh(fname.decode() if isinstance(fname, bytes) else fname, dims)
             shapes.append(shape)
-    return {"type": "scene", "nodes": node_docs, "shapes": shapes}, nodes
+    return {"type": "scene", "nodes": node_docs, "shapes": shapes, "max_events": VIEW_EVENTS}, nodes
 
 
 def _f32(values) -> bytes:
@@ -208,7 +216,10 @@ class ViewFeed:
         self._state_doc: tuple = (None, None)  # (key, the state message made of it)
         self._names: dict = {}
         self.state_version = 0
-        self.events: list[dict] = []
+        #: The latest :data:`VIEW_EVENTS` event records, each with its ``"seq"`` (0, 1, ...: its place among all
+        #: the events of the run, so a reader can tell which ones it has not seen: :meth:`events_since`).
+        self.events: collections.deque = collections.deque(maxlen=VIEW_EVENTS)
+        self.events_total = 0  # events published so far (the next one's seq)
         self.refused = 0  # page messages that were not a known command
         self.publish_s = Quantiles()  # wall time of each publish (the view's cost per frame), bounded memory
         self._nodes: list[tuple[int, int]] = []
@@ -220,7 +231,6 @@ class ViewFeed:
         self._paused = False
         self._steps = 0
         self._cond = threading.Condition()
-        self.listeners: list = []  # callables, each called (without arguments) after every change
 
     # -- the page's commands ---------------------------------------------------------------------
     def command(self, text) -> bool:
@@ -247,16 +257,11 @@ class ViewFeed:
                 self.frame_version += 1
                 self.state_version += 1  # the state message carries "paused" too
             self._cond.notify_all()
-        self._changed()
         return True
 
     @property
     def paused(self) -> bool:
         return self._paused
-
-    def _changed(self) -> None:
-        for f in list(self.listeners):
-            f()
 
     # -- the session's side ----------------------------------------------------------------------
     def publish(self, session, frame, events) -> None:
@@ -288,6 +293,8 @@ class ViewFeed:
             new = session.event_dicts(events)
             for d in new:
                 d["t_view"] = round(d["t"] - self._t0, 4)
+                d["seq"] = self.events_total
+                self.events_total += 1
             self.events.extend(new)
             if self.kept is not None:
                 self.kept.events.extend((self.frame_no - 1, d) for d in new)
@@ -296,8 +303,13 @@ class ViewFeed:
         self._times.append(time.perf_counter() - t_start)
         if len(self._times) >= _TIMES_BATCH:
             self._flush_times()
-        self._changed()
         self._hold(frame.timestamp)
+
+    def events_since(self, seq: int) -> tuple[list[dict], int]:
+        """The kept events from number ``seq`` on (those older than the kept ones are gone) and the number
+        to ask from next time; safe from another thread (one atomic copy of the deque)."""
+        kept = list(self.events)
+        return [d for d in kept if d["seq"] >= seq], (kept[-1]["seq"] + 1 if kept else seq)
 
     def _hold(self, t: float) -> None:
         with self._cond:
@@ -413,5 +425,5 @@ class ViewFeed:
             self._times = []
 
 
-__all__ = ["COMMANDS", "FRAME_VERSION", "GHOST_POINTS", "GHOST_SIDES", "HEADER_FLOATS", "MAX_CONTACTS", "Kept",
+__all__ = ["COMMANDS", "FRAME_VERSION", "GHOST_POINTS", "GHOST_SIDES", "HEADER_FLOATS", "MAX_CONTACTS", "VIEW_EVENTS", "Kept",
            "ViewFeed", "World", "describe", "pack_frame"]

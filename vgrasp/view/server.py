@@ -2,9 +2,10 @@
 
 ``GET /`` is the page, ``GET /static/...`` the page's script and the vendored three.js (public library
 code, served without the token), ``/ws`` the WebSocket. A client gets the scene, the event log so far and
-the state, then each new frame as it comes; a client that reads slower than frames come gets the latest one
-when it is ready again (``send`` awaits the socket's drain, the frames in between are skipped), so a slow
-browser never slows the session, which only swaps a reference and wakes the loop.
+the state, then each new frame as it comes (looked for every :data:`POLL_S`); a client that reads slower than
+frames come gets the latest one when it is ready again (``send`` awaits the socket's drain, the frames in
+between are skipped), so a slow browser never slows the session, which only swaps a reference (no wake-up,
+no system call: docs/view.md).
 
 Bound to 127.0.0.1 unless ``host`` says otherwise; then the page and the WebSocket need the random
 ``token`` printed with the URL (403 without it). With ``tls_cert`` / ``tls_key`` it speaks HTTPS / WSS
@@ -37,6 +38,10 @@ CONTENT_TYPES = {".html": "text/html; charset=utf-8", ".js": "text/javascript; c
 MAX_PAGE_MESSAGE = 256
 #: Bytes of randomness in a token (URL-safe base64: 22 characters).
 TOKEN_BYTES = 16
+#: A connected client's loop looks for news this often (s) when it has sent everything: the session is never
+#: woken for the view nor wakes it (no system call, so no hand-over of the interpreter lock, in its frame:
+#: docs/view.md), and at 250 looks a second every frame of a 110 Hz stream is still seen, ≤ 4 ms late.
+POLL_S = 0.004
 
 
 def is_loopback(host: str) -> bool:
@@ -78,9 +83,7 @@ class ViewServer:
         self.sent = 0
         self.port = port
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._tick: asyncio.Event | None = None
         self._ready = threading.Event()
-        self._armed = False  # a client waits for the next change (set by the loop, cleared by _wake)
         self._stop: asyncio.Future | None = None
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="vgrasp-view", daemon=True)
@@ -88,7 +91,6 @@ class ViewServer:
         self._ready.wait()
         if self._error is not None:
             raise InputError(f"view: cannot serve on {host}:{port}: {self._error}")
-        feed.listeners.append(self._wake)
 
     @property
     def url(self) -> str:
@@ -109,29 +111,12 @@ class ViewServer:
             loop.close()
 
     async def _main(self) -> None:
-        self._tick = asyncio.Event()
         self._stop = asyncio.get_running_loop().create_future()
         async with serve(self._client, self.host, self.port, process_request=self._http, ssl=self.ssl,
                          max_size=MAX_PAGE_MESSAGE, compression=None) as server:
             self.port = server.sockets[0].getsockname()[1]
             self._ready.set()
             await self._stop
-
-    def _wake(self) -> None:
-        # called by the session after every frame: only a client waiting for news is woken (once), so
-        # frames come at the clients' pull rate and, with none connected, cost no wake-up at all
-        if not self._armed:
-            return
-        self._armed = False
-        if self._loop is not None and not self._loop.is_closed():
-            try:
-                self._loop.call_soon_threadsafe(self._set_tick)
-            except RuntimeError:  # the loop closed meanwhile
-                pass
-
-    def _set_tick(self) -> None:
-        tick, self._tick = self._tick, asyncio.Event()
-        tick.set()
 
     def _authorised(self, query: str) -> bool:
         if self.token is None:
@@ -163,13 +148,11 @@ class ViewServer:
         sent_events = 0
         try:
             while not reader.done():
-                tick = self._tick
                 if feed.scene is not None and feed.scene_version != sent_scene:
                     sent_scene = feed.scene_version
                     await ws.send(json.dumps(feed.scene))
-                if len(feed.events) > sent_events:
-                    new = feed.events[sent_events:]
-                    sent_events += len(new)
+                if feed.events_total > sent_events:
+                    new, sent_events = feed.events_since(sent_events)
                     await ws.send(json.dumps({"type": "events", "events": new}, default=str))
                 if feed.state is not None and feed.state_version != sent_state:
                     sent_state = feed.state_version
@@ -178,15 +161,9 @@ class ViewServer:
                     sent_frame = feed.frame_version
                     await ws.send(feed.latest)
                     self.sent += 1
-                if tick is self._tick:
-                    self._armed = True
-                    if self._news(feed, sent_scene, sent_events, sent_state, sent_frame):
-                        continue  # changed before the arming: no wake-up will come for it
-                    waiter = asyncio.ensure_future(tick.wait())
-                    try:
-                        await asyncio.wait([waiter, reader], return_when=asyncio.FIRST_COMPLETED)
-                    finally:
-                        waiter.cancel()
+                if not self._news(feed, sent_scene, sent_events, sent_state, sent_frame):
+                    # nothing new: look again in POLL_S (or at once when the page's reader ends)
+                    await asyncio.wait([reader], timeout=POLL_S)
         except Exception:  # noqa: BLE001 - a client that went away; the session goes on
             pass
         finally:
@@ -196,7 +173,7 @@ class ViewServer:
     @staticmethod
     def _news(feed, sent_scene: int, sent_events: int, sent_state: int, sent_frame: int) -> bool:
         """Whether the feed has something a client has not been sent yet."""
-        return ((feed.scene is not None and feed.scene_version != sent_scene) or len(feed.events) > sent_events
+        return ((feed.scene is not None and feed.scene_version != sent_scene) or feed.events_total > sent_events
                 or (feed.state is not None and feed.state_version != sent_state)
                 or (feed.latest is not None and feed.frame_version != sent_frame))
 
@@ -208,8 +185,6 @@ class ViewServer:
             pass
 
     def close(self) -> None:
-        if self._wake in self.feed.listeners:
-            self.feed.listeners.remove(self._wake)
         if self._loop is not None and self._stop is not None and not self._loop.is_closed():
             try:
                 self._loop.call_soon_threadsafe(lambda: self._stop.done() or self._stop.set_result(None))

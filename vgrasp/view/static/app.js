@@ -72,8 +72,11 @@ function geometry(sh) {
   }
 }
 
+let maxEvents = Infinity;  // lines the event log keeps (the scene message's max_events: the feed's VIEW_EVENTS)
+
 function loadScene(msg) {
   world.clear();
+  if (msg.max_events) maxEvents = msg.max_events;
   nodeDocs = msg.nodes;
   nodes = msg.nodes.map((n) => { const g = new THREE.Group(); g.userData = n; world.add(g); return g; });
   for (const sh of msg.shapes) {
@@ -169,6 +172,7 @@ function addEvents(list) {
     line.textContent = `${(e.t_view ?? 0).toFixed(2)} s ${e.side} ${e.event}${e.object_name ? ' ' + e.object_name : ''} — ${e.reason || ''}`;
     log.appendChild(line);
   }
+  while (log.childElementCount > maxEvents) log.firstElementChild.remove();
   log.scrollTop = log.scrollHeight;
 }
 
