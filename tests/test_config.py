@@ -109,3 +109,24 @@ def test_the_pad_truth_recommended_config_loads():
     cfg = load_config(Path(__file__).parent.parent / "experiments" / "rules" / "pad_truth_recommended.toml")
     assert cfg.pairing == "opposition" and cfg.angle_deg == 90.0
     assert cfg.friction == GraspConfig().friction and cfg.angle_mode == GraspConfig().angle_mode
+
+
+def test_the_gesture_device_agreement_config_loads():
+    """experiments/rules/gesture_device_agreement.toml (docs/rules.md) is a valid GraspConfig: the index finger
+    scale, the nearest-tip pinch and its chosen thresholds; everything else the defaults."""
+    from pathlib import Path
+
+    from vgrasp.config import GraspConfig, load_config
+
+    cfg = load_config(Path(__file__).parent.parent / "experiments" / "rules" / "gesture_device_agreement.toml")
+    assert cfg.gesture_scale == "index" and cfg.pinch_value == "nearest"
+    assert (cfg.alpha, cfg.beta, cfg.pinch_alpha, cfg.pinch_beta) == (0.74, 1.12, 0.35, 0.47)
+    assert cfg.pairing == GraspConfig().pairing and cfg.slope_threshold == GraspConfig().slope_threshold
+
+
+@pytest.mark.parametrize("key, value", [("gesture_scale", "thumb"), ("pinch_value", "min")])
+def test_gesture_choices_are_checked(key, value):
+    from vgrasp.config import GraspConfig
+
+    with pytest.raises(ValueError, match=key):
+        GraspConfig(**{key: value})

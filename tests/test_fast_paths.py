@@ -115,6 +115,9 @@ def test_hand_values_equal_the_vectorised_eqs():
         gc, gp = _hand_values(h)
         vc, vp = gesture_values(joints, palm)
         assert gc == pytest.approx(float(vc), rel=1e-14) and gp == pytest.approx(float(vp), rel=1e-14)
+        _, gn = _hand_values(h, nearest=True)
+        _, vn = gesture_values(joints, palm, "nearest")
+        assert gn == pytest.approx(float(vn), rel=1e-14) and gn <= gp
 
 
 # -- the engine's read-out of a held object ---------------------------------------------------------

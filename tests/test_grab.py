@@ -1,5 +1,6 @@
 """Grab / pinch values (eqs 1–2), the FSM with hysteresis, snapback (eqs 7–10), agreement."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,11 @@ from vgrasp.gestures.grab import (
     device_latch,
     gesture_agreement,
     grab_value,
+    index_finger_length,
+    pinch_nearest_value,
     pinch_value,
+    scale_length,
+    thresholds_for,
     thumb_metacarpal_length,
     value_latch,
     value_latch_grid,
@@ -188,6 +193,102 @@ def test_gesture_agreement_on_made_frames():
     assert out["pinch_agreement"] == pytest.approx(0.6)
 
 
+def test_nearest_pinch_value_by_hand():
+    h = make_hand(0.09)
+    # tip i at angle -60+30i: the nearest tip to the thumb is the index, chord 2 r sin 15°
+    assert pinch_nearest_value(h) == pytest.approx(2 * 0.09 * math.sin(math.radians(15)))
+    assert pinch_nearest_value(h) < pinch_value(h)
+    # the index chain is straight from the palm centre to its tip: its three bones add up to 3/4 r
+    assert index_finger_length(h) == pytest.approx(0.75 * 0.09)
+
+
+@pytest.mark.parametrize("pinch", ["mean", "nearest"])
+def test_fsm_feeds_the_configured_pinch_value(pinch):
+    h = make_hand(0.09)
+    step = GraspFSM(M, GraspConfig(**{**SEED, "pinch_value": pinch})).update(h, 0.0)
+    want = pinch_value(h) if pinch == "mean" else pinch_nearest_value(h)
+    assert step.pinch_value == pytest.approx(want) and step.grab_value == pytest.approx(grab_value(h))
+
+
+def _scaled_model(thumb_factor=1.0, finger_factor=1.0):
+    """The default right hand with the thumb metacarpal and the four fingers' bones scaled."""
+    from dataclasses import replace
+
+    from vgrasp.hand import default_hand
+
+    model = default_hand("right")
+    fingers = []
+    for i, f in enumerate(model.fingers):
+        ln = np.array(f.lengths)
+        if i == 0:
+            ln[0] *= thumb_factor
+        else:
+            ln *= finger_factor
+        fingers.append(replace(f, lengths=ln))
+    return replace(model, fingers=tuple(fingers))
+
+
+@pytest.mark.parametrize("thumb_factor", [0.9, 1.0, 1.15])
+@pytest.mark.parametrize("finger_factor", [0.85, 1.0, 1.2])
+def test_scale_length_is_the_configured_calibrated_length(thumb_factor, finger_factor):
+    """``index``: the thresholds follow the index finger and ignore the thumb metacarpal; ``m``: the reverse."""
+    model = _scaled_model(thumb_factor, finger_factor)
+    ref = _scaled_model()
+    idx = GraspConfig(gesture_scale="index")
+    assert scale_length(model, idx) == pytest.approx(float(np.sum(model.fingers[1].lengths)))
+    assert scale_length(model, idx) == pytest.approx(finger_factor * scale_length(ref, idx))
+    assert scale_length(model, GraspConfig()) == model.thumb_metacarpal
+    assert scale_length(model, GraspConfig()) == pytest.approx(thumb_factor * ref.thumb_metacarpal)
+    th = thresholds_for(scale_length(model, idx), idx)
+    assert th["grab"].grab_t == pytest.approx(idx.alpha * finger_factor * scale_length(ref, idx))
+
+
+@pytest.mark.parametrize("k", [0.8, 1.0, 1.3])
+def test_index_scaled_latch_is_the_same_for_every_hand_size(k):
+    """A hand k times the size, doing the same thing, latches on the same frames with the index scale
+    (values and scale both grow by k) — even when its thumb metacarpal did not grow (scale "m" fails that)."""
+    cfg = GraspConfig(gesture_scale="index", alpha=0.74, beta=1.12)
+    radii = [0.10, 0.08, 0.06, 0.05, 0.06, 0.08, 0.10]
+    ref = [make_hand(r) for r in radii]
+    big = [make_hand(k * r, thumb_len=M) for r in radii]  # fingers scale, the thumb metacarpal does not
+
+    def latches(hands, config):
+        fsm = GraspFSM(index_finger_length(hands[0]) if config.gesture_scale == "index"
+                       else thumb_metacarpal_length(hands[0]), config)
+        return [fsm.update(h, 0.01 * i).grab_on for i, h in enumerate(hands)]
+
+    want = latches(ref, cfg)
+    assert any(want) and not all(want)
+    assert latches(big, cfg) == want
+    if k != 1.0:
+        seed = GraspConfig(**SEED)
+        assert latches(big, seed) != latches(ref, seed)
+
+
+@pytest.mark.parametrize("cfg", [GraspConfig(), GraspConfig(gesture_scale="index", pinch_value="nearest")],
+                         ids=["seed", "index-nearest"])
+def test_the_engine_builds_each_fsm_on_the_configured_scale(sim, cfg):
+    """GraspEngine gives each hand id an FSM whose thresholds are multiples of scale_length(model) and feeds
+    it the configured pinch value."""
+    from vgrasp.engine import GraspEngine
+    from vgrasp.operators.scripted import reach_grasp_frames
+    from vgrasp.tracking import HandTracker
+
+    model = _scaled_model(thumb_factor=1.2, finger_factor=0.9)
+    tracker = HandTracker(sim, lambda h: model)
+    engine = GraspEngine(tracker, cfg)
+    frame = reach_grasp_frames(model)[0]
+    tracker.step(frame)
+    engine.step(frame)
+    fsm = engine.sides["right"].fsm
+    s = model.thumb_metacarpal if cfg.gesture_scale == "m" else float(np.sum(model.fingers[1].lengths))
+    assert fsm.scale == pytest.approx(s)
+    assert fsm.thresholds["grab"].grab_t == pytest.approx(cfg.alpha * s)
+    assert fsm.thresholds["pinch"].release_t == pytest.approx(cfg.pinch_beta * s)
+    value = pinch_value if cfg.pinch_value == "mean" else pinch_nearest_value
+    assert engine.last_step["right"].pinch_value == pytest.approx(value(frame.hands[0]))
+
+
 # measured on the shared recordings with the default α, β (docs/rules.md, "Choosing α and β")
 EXPECTED = {
     "grab.json.lz": (0.96, 0.89),
@@ -199,12 +300,27 @@ EXPECTED = {
 }
 
 
+# the same with experiments/rules/gesture_device_agreement.toml (index finger scale, nearest-tip pinch)
+EXPECTED_DEVICE = {
+    "grab.json.lz": (0.96, 1.0),
+    "pinch.json.lz": (1.0, 0.99),
+    "pinch-57fps.json.lz": (1.0, 0.99),
+    "HandSplay-110fps.json.lz": (1.0, 1.0),
+    "waiting-short.json.lz": (1.0, 1.0),
+    "flapping.json.lz": (0.82, 1.0),
+}
+DEVICE_TOML = Path(__file__).resolve().parents[1] / "experiments" / "rules" / "gesture_device_agreement.toml"
+
+
 @pytest.mark.slow
+@pytest.mark.parametrize("which", ["default", "device"])
 @pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_agreement_on_the_shared_recordings(name):
+def test_agreement_on_the_shared_recordings(name, which):
+    from vgrasp.config import load_config
     from vgrasp.leap.playback import read_recording
 
-    out = gesture_agreement(read_recording(recording(name)).frames, None, GraspConfig())
-    grab, pinch = EXPECTED[name]
+    cfg = GraspConfig() if which == "default" else load_config(DEVICE_TOML)
+    out = gesture_agreement(read_recording(recording(name)).frames, None, cfg)
+    grab, pinch = (EXPECTED if which == "default" else EXPECTED_DEVICE)[name]
     assert out["grab_agreement"] >= grab - 0.005
     assert out["pinch_agreement"] >= pinch - 0.005

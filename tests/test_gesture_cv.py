@@ -1,0 +1,68 @@
+"""Leave-one-recording-out cross-validation of the gesture thresholds on the shared recordings: the per-fold
+agreement with the device's own grab / pinch flags is what docs/rules.md reports ("Choosing α and β")."""
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import RECORDINGS_DIR, recording
+
+SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "rules" / "choose_alpha_beta.py"
+
+#: per held-out recording: (grab, pinch) agreement of the pair chosen on the other five (docs/rules.md)
+FOLDS = {
+    ("m", "mean"): {  # the seed's value and scale, the default
+        "HandSplay-110fps": (1.0, 1.0), "flapping": (0.8201, 1.0), "grab": (0.6738, 0.8877),
+        "pinch-57fps": (1.0, 0.9624), "pinch": (1.0, 0.5993), "waiting-short": (1.0, 1.0),
+    },
+    ("index", "nearest"): {  # experiments/rules/gesture_device_agreement.toml
+        "HandSplay-110fps": (1.0, 1.0), "flapping": (0.8201, 1.0), "grab": (0.6738, 1.0),
+        "pinch-57fps": (1.0, 0.985), "pinch": (1.0, 0.9935), "waiting-short": (1.0, 1.0),
+    },
+}
+#: the pooled agreement over the held-out folds, (grab, pinch)
+POOLED = {("m", "mean"): (0.8721, 0.9094), ("index", "nearest"): (0.8721, 0.9979)}
+
+
+def _run(scale: str, pinch: str, capsys) -> dict:
+    spec = importlib.util.spec_from_file_location("choose_alpha_beta", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--dir", str(RECORDINGS_DIR), "--cv", "--json", "--scale", scale, "--pinch", pinch]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scale, pinch", sorted(FOLDS))
+def test_per_fold_agreement_is_what_the_docs_report(scale, pinch, capsys):
+    for name in FOLDS[scale, pinch]:
+        recording(f"{name}.json.lz")  # skips without the shared recordings
+    out = _run(scale, pinch, capsys)
+    for gi, gesture in enumerate(("grab", "pinch")):
+        got = {f["held_out"].removesuffix(".json.lz"): f for f in out["cv"][gesture]}
+        assert set(got) == set(FOLDS[scale, pinch])
+        for name, want in FOLDS[scale, pinch].items():
+            assert got[name]["agreement"] == pytest.approx(want[gi], abs=1e-4), (gesture, name)
+            # a fold without the gesture is trivially right (the device never flags it)
+            if not got[name]["gesture_occurs"]:
+                assert got[name]["agreement"] == 1.0
+        assert out["cv_whole_set"][gesture] == pytest.approx(POOLED[scale, pinch][gi], abs=1e-4)
+    if (scale, pinch) == ("index", "nearest"):
+        # the pinch target (>= 0.9 in every fold where it occurs) is met; the grab target is not
+        pinch_folds = [f for f in out["cv"]["pinch"] if f["gesture_occurs"]]
+        assert len(pinch_folds) == 3 and min(f["agreement"] for f in pinch_folds) >= 0.98
+        # ... and the shipped experiments/rules/gesture_device_agreement.toml is the in-sample choice
+        from vgrasp.config import load_config
+
+        cfg = load_config(SCRIPT.parent / "gesture_device_agreement.toml")
+        assert (out["grab"]["alpha"], out["grab"]["beta"]) == (cfg.alpha, cfg.beta)
+        assert (out["pinch"]["alpha"], out["pinch"]["beta"]) == (cfg.pinch_alpha, cfg.pinch_beta)
+    else:
+        from vgrasp.config import GraspConfig
+
+        cfg = GraspConfig()
+        assert (out["grab"]["alpha"], out["grab"]["beta"]) == (cfg.alpha, cfg.beta)
+        assert (out["pinch"]["alpha"], out["pinch"]["beta"]) == (cfg.pinch_alpha, cfg.pinch_beta)
