@@ -1,17 +1,22 @@
-"""Contacts at the boundary: validation, per-finger aggregation (docs/rules.md), PyBullet tuples."""
+"""Contacts at the boundary: validation, per-finger aggregation (docs/rules.md), the PyBullet read-out."""
 import math
 
 import numpy as np
 import pytest
 
+from hypothesis import given, settings, strategies as st
+
 from vgrasp.contacts import (
+    ELEMENTS,
     PALM_INDEX,
     Contact,
     ContactSet,
     FingerContacts,
     aggregate_by_finger,
     contacts_from_pybullet,
+    pooled_from_pybullet,
 )
+from vgrasp.units import FINGERS
 
 
 def C(finger, p, n, f=None, bone=None):
@@ -108,11 +113,92 @@ def test_contacts_from_pybullet_sign_and_position():
         _pb_point(hand, obj, 9, -1, (0, 0, 0), (0, 0, 0), (1, 0, 0), 1.0),
         _pb_point(hand, 3, 3, -1, (0, 0, 0), (0, 0, 0), (1, 0, 0), 1.0),
     ]
-    out = contacts_from_pybullet(pts, obj, links).to_contacts()
-    assert [c.finger for c in out] == ["index", "palm"]
-    np.testing.assert_allclose(out[0].normal, [1, 0, 0])
-    np.testing.assert_allclose(out[0].point, [0.099, 0, 0])  # the point on the object
-    np.testing.assert_allclose(out[1].normal, [0, 0, 1])
-    np.testing.assert_allclose(out[1].point, [0, 0, 0.05])
-    assert out[0].force == 2.5 and out[0].bone == "distal"
+    fc = contacts_from_pybullet(pts, obj, links)
+    assert fc.names == ("index",) and fc.n_points == 2
+    np.testing.assert_allclose(fc.normals[0], [1, 0, 0])
+    np.testing.assert_allclose(fc.points[0], [0.099, 0, 0])  # the point on the object
+    assert fc.forces.tolist() == [2.5]
+    p, n, f = fc.palm
+    np.testing.assert_allclose(n, [0, 0, 1])
+    np.testing.assert_allclose(p, [0, 0, 0.05])
+    assert f == 1.0
+    assert fc.as_lists == (fc.fingers.tolist(), fc.points.tolist(), fc.normals.tolist(), fc.forces.tolist())
     assert len(contacts_from_pybullet(pts, obj, links, hand_id=99)) == 0
+    assert contacts_from_pybullet(pts, obj, links, hand_id=99).n_points == 0
+
+
+_LINKS = {-1: ("palm", None), **{i: (name, "distal") for i, name in enumerate(FINGERS)}}
+_coord = st.floats(-0.5, 0.5, allow_nan=False)
+_unit = st.tuples(_coord, _coord, _coord).filter(lambda v: 0.1 < math.sqrt(sum(x * x for x in v))).map(
+    lambda v: tuple(x / math.sqrt(sum(y * y for y in v)) for x in v))
+_point = st.tuples(st.booleans(), st.sampled_from(sorted(_LINKS)), st.tuples(_coord, _coord, _coord), _unit,
+                   st.floats(-1.0, 20.0, allow_nan=False) | st.just(math.nan))
+
+
+def _as_contact_set(pts, obj):
+    """The points as a ContactSet the way the module doc describes the read-out (object's side, outward normal)."""
+    rows = []
+    for cp in pts:
+        on_b = cp[2] == obj
+        link = cp[3] if on_b else cp[4]
+        n = np.array(cp[7]) * (1.0 if on_b else -1.0)
+        f = cp[9] if cp[9] > 0.0 else 0.0
+        rows.append((cp[6] if on_b else cp[5], n, f, ELEMENTS.index(_LINKS[link][0])))
+    if not rows:
+        return ContactSet.empty()
+    return ContactSet(np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows]),
+                      np.array([r[3] for r in rows]))
+
+
+@given(st.lists(_point, max_size=12))
+@settings(max_examples=200, deadline=None)
+def test_read_out_is_the_aggregate_of_the_checked_points(points):
+    """contacts_from_pybullet gives, bit for bit, aggregate_by_finger of the same points as a ContactSet."""
+    hand, obj = 1, 7
+    pts = [_pb_point(obj, hand, -1, link, p, p, n, f) if a else _pb_point(hand, obj, link, -1, p, p, n, f)
+           for a, link, p, n, f in points]
+    got = contacts_from_pybullet(pts, obj, _LINKS, hand)
+    want = aggregate_by_finger(_as_contact_set(pts, obj))
+    assert got.as_lists == want.as_lists and got.n_points == want.n_points == len(pts)
+    assert got.points.tolist() == want.points.tolist() and got.normals.tolist() == want.normals.tolist()
+    assert (got.palm is None) == (want.palm is None)
+    if got.palm is not None:
+        assert [got.palm[0].tolist(), got.palm[1].tolist(), got.palm[2]] == \
+            [want.palm[0].tolist(), want.palm[1].tolist(), want.palm[2]]
+
+
+def test_pooled_read_out_makes_one_virtual_finger_per_hand():
+    obj, right, left = 7, 1, 2
+    links = {-1: ("palm", None), 3: ("thumb", "distal"), 4: ("index", "distal")}
+    r = [_pb_point(right, obj, -1, -1, (0.1, 0, 0), (0.1, 0, 0), (1, 0, 0), 2.0),
+         _pb_point(right, obj, 3, -1, (0.1, 0.02, 0), (0.1, 0.02, 0), (1, 0, 0), 2.0)]
+    lf = [_pb_point(obj, left, -1, 4, (-0.1, 0, 0), (-0.1, 0, 0), (1, 0, 0), 3.0)]
+    fc = pooled_from_pybullet([(r, links, right), (lf, links, left)], obj)
+    assert fc.names == ("thumb", "index") and fc.palm is None and fc.n_points == 3
+    np.testing.assert_allclose(fc.points, [[0.1, 0.01, 0], [-0.1, 0, 0]], atol=1e-15)
+    np.testing.assert_allclose(fc.normals, [[1, 0, 0], [-1, 0, 0]])
+    assert fc.forces.tolist() == [4.0, 3.0]
+    one = pooled_from_pybullet([((), {}, None), (lf, links, left)], obj)
+    assert one.names == ("index",)
+    assert len(pooled_from_pybullet([((), {}, None), ((), {}, None)], obj)) == 0
+
+
+@pytest.mark.parametrize("pos, normal, force, match", [
+    ((0, math.nan, 0), (1, 0, 0), 1.0, r"contact point must be finite, got \[0.0, nan, 0.0\]"),
+    ((0, 0, 0), (0, 0, 2), 1.0, r"unit 3-vector, got \[0.0, 0.0, 2.0\] \(length 2\)"),
+    ((0, 0, 0), (0, 0, 0), 1.0, r"unit 3-vector, got \[0.0, 0.0, 0.0\]"),
+    ((0, 0, 0), (math.nan, 0, 0), 1.0, "unit 3-vector, got \\[nan"),
+    ((0, 0, 0), (1, 0, 0), math.inf, "contact force must be finite and >= 0 N, got inf"),
+])
+def test_read_out_refuses_a_bad_point_quoting_it(pos, normal, force, match):
+    pts = [_pb_point(1, 7, 3, -1, pos, pos, normal, force)]
+    with pytest.raises(ValueError, match=match):
+        contacts_from_pybullet(pts, 7, {3: ("index", None)})
+
+
+def test_read_out_takes_a_nan_or_negative_force_as_zero_and_finite_sums_that_overflow():
+    pts = [_pb_point(1, 7, 3, -1, (0, 0, 0), (0, 0, 0), (1, 0, 0), math.nan),
+           _pb_point(1, 7, 4, -1, (0, 0, 0), (0, 0, 0), (1, 0, 0), -1e-6),
+           _pb_point(1, 7, 5, -1, (1e308, 1e308, 0), (1e308, 1e308, 0), (1, 0, 0), 1.0)]
+    fc = contacts_from_pybullet(pts, 7, {3: ("index", None), 4: ("ring", None), 5: ("pinky", None)})
+    assert fc.forces.tolist() == [0.0, 0.0, 1.0]

@@ -7,8 +7,9 @@ object: position (m, world), the object's *outward* unit surface normal there, a
 counts once, its position and normal are the normal-force-weighted means (normal re-normalised;
 zero total force → plain means), the palm is kept apart and is never a finger.
 
-:func:`contacts_from_pybullet` turns ``getContactPoints`` tuples into contacts without touching a
-client, so it stays pure and testable.
+:func:`contacts_from_pybullet` turns ``getContactPoints`` tuples straight into that aggregate (one pass
+over the tuples, one check per point, one record), and :func:`pooled_from_pybullet` several hands'
+tuples into one virtual finger per hand, without touching a client, so both stay pure and testable.
 """
 from __future__ import annotations
 
@@ -376,7 +377,7 @@ def _add(groups: dict, element: int, point, normal, force) -> None:
 
 
 def _from_groups(groups: dict, n_points: int) -> FingerContacts:
-    """:class:`FingerContacts` from already validated raw points grouped by element code."""
+    """:class:`FingerContacts` from already checked raw points grouped by element code."""
     fingers, pts, nrms, frcs = [], [], [], []
     palm = None
     for code in sorted(groups):
@@ -388,7 +389,10 @@ def _from_groups(groups: dict, n_points: int) -> FingerContacts:
             pts.append(p)
             nrms.append(n)
             frcs.append(f)
-    return FingerContacts(fingers, pts, nrms, frcs, palm, n_points)
+    fc = FingerContacts(fingers, pts, nrms, frcs, palm, n_points)
+    # the plain lists the arrays were made of are what the rules read (as_lists): kept, not made again
+    fc.__dict__["as_lists"] = (fingers, pts, nrms, frcs)
+    return fc
 
 
 @dataclass(frozen=True)
@@ -411,8 +415,8 @@ def contacts_from_pybullet(
     object_id: int,
     link_map: Mapping[int, tuple[str, str | None]] | LinkMap,
     hand_id: int | None = None,
-) -> ContactSet:
-    """Turn PyBullet ``getContactPoints`` tuples into a :class:`ContactSet` (pure, no client).
+) -> FingerContacts:
+    """PyBullet ``getContactPoints`` tuples, aggregated per finger (pure, no client): the read-out.
 
     Parameters
     ----------
@@ -427,30 +431,64 @@ def contacts_from_pybullet(
 
     Returns
     -------
-    ContactSet
-        Per point the position on the object's surface, the object's outward normal, the normal
-        force (negative solver residues read as 0 N), the hand element and bone;
-        :meth:`ContactSet.to_contacts` gives them as :class:`Contact` records.
+    FingerContacts
+        As :func:`aggregate_by_finger` of the points (docs/rules.md "Contacts per finger"), each point
+        taken at its position on the object's surface, with the object's outward normal and its normal
+        force (negative solver residues and NaN read as 0 N).
+
+    Raises
+    ------
+    ValueError
+        Quoting the first point whose position is not finite, whose normal is not a unit vector or
+        whose force is infinite.
 
     Notes
     -----
     PyBullet's ``contactNormalOnB`` points from B toward A. If the object is B, that is already the
     object's outward normal; if the object is A, the outward normal is its negation. Points that do
-    not involve ``object_id`` are skipped. The per-frame path of the grasp engine is
-    ``aggregate_by_finger(contacts_from_pybullet(...))``: flat lists here, one vectorised check in
-    :class:`ContactSet`.
+    not involve ``object_id`` are skipped. The tuples are read once, each point checked as it is read
+    (plain floats: a few points per frame, where numpy's per-call cost would dominate) and grouped by
+    hand element; the one record built is the aggregate.
     """
+    groups: dict[int, tuple[list, list, list]] = {}
+    n = _read_pybullet(groups, points, object_id, link_map, hand_id)
+    return _from_groups(groups, n)
+
+
+def pooled_from_pybullet(
+    hands: Sequence[tuple[Sequence[tuple], Mapping[int, tuple[str, str | None]] | LinkMap, int | None]],
+    object_id: int,
+) -> FingerContacts:
+    """Several hands' ``getContactPoints`` tuples with one object, each hand one *virtual finger*.
+
+    ``hands`` is a sequence of ``(points, link_map, hand_id)`` as for :func:`contacts_from_pybullet`; all
+    of the i-th hand's points (palm included) are aggregated into finger code i (0 = the ``thumb`` row,
+    1 = ``index``, …; docs/rules.md "Two-hand grasps"). A hand without points on the object gives no row.
+    """
+    if len(hands) > PALM_INDEX:
+        raise ValueError(f"at most {PALM_INDEX} hands can be pooled as fingers, got {len(hands)}")
+    groups: dict[int, tuple[list, list, list]] = {}
+    n = 0
+    for code, (points, link_map, hand_id) in enumerate(hands):
+        n += _read_pybullet(groups, points, object_id, link_map, hand_id, code)
+    return _from_groups(groups, n)
+
+
+def _read_pybullet(groups: dict, points: Sequence[tuple], object_id: int, link_map, hand_id: int | None,
+                   element: int | None = None) -> int:
+    """Check the hand's points with ``object_id`` and add them to ``groups`` by element code (``element``:
+    every point's code); returns how many were added."""
     lm = link_map.links if isinstance(link_map, LinkMap) else link_map
-    pts, nrms, frcs, elements, bones = [], [], [], [], []
+    n = 0
     for cp in points:
         a, b = cp[_PB_BODY_A], cp[_PB_BODY_B]
-        nb = cp[_PB_NORMAL_ON_B]
         if b == object_id and a != object_id:
             other, link, pos = a, cp[_PB_LINK_A], cp[_PB_POS_ON_B]
-            normal = [nb[0], nb[1], nb[2]]
+            x, y, z = cp[_PB_NORMAL_ON_B]
         elif a == object_id and b != object_id:
             other, link, pos = b, cp[_PB_LINK_B], cp[_PB_POS_ON_A]
-            normal = [-nb[0], -nb[1], -nb[2]]
+            x, y, z = cp[_PB_NORMAL_ON_B]
+            x, y, z = -x, -y, -z
         else:
             continue
         if hand_id is not None and other != hand_id:
@@ -458,12 +496,24 @@ def contacts_from_pybullet(
         entry = lm.get(link)
         if entry is None:
             continue
+        ln = math.sqrt(x * x + y * y + z * z)
         f = cp[_PB_NORMAL_FORCE]
-        pts.append(pos)
-        nrms.append(normal)
-        frcs.append(f if f > 0.0 else 0.0)
-        elements.append(ELEMENT_CODES[entry[0]])
-        bones.append(entry[1])
-    if not pts:
-        return ContactSet.empty()
-    return ContactSet(pts, nrms, frcs, elements, tuple(bones))
+        f = f if f > 0.0 else 0.0
+        # one test for the common case: a sum is finite iff its terms are (unless finite values overflow
+        # it: then _refuse finds nothing wrong), a NaN length fails the comparison
+        if not (abs(ln - 1.0) <= UNIT_NORMAL_TOLERANCE and f < math.inf and math.isfinite(pos[0] + pos[1] + pos[2])):
+            _refuse(pos, (x, y, z), ln, f)
+        _add(groups, ELEMENT_CODES[entry[0]] if element is None else element,
+             [pos[0], pos[1], pos[2]], [x / ln, y / ln, z / ln], f)
+        n += 1
+    return n
+
+
+def _refuse(pos, normal, length: float, force: float) -> None:
+    """Raise ``ValueError`` quoting a PyBullet point's bad position, normal or force (none: a finite sum overflowed)."""
+    if not all(math.isfinite(v) for v in pos):
+        raise ValueError(f"contact point must be finite, got {_fmt(pos)}")
+    if not abs(length - 1.0) <= UNIT_NORMAL_TOLERANCE:
+        raise ValueError(f"contact normal must be a unit 3-vector, got {_fmt(normal)} (length {length:.6g})")
+    if not force < math.inf:
+        raise ValueError(f"contact force must be finite and >= 0 N, got {force}")

@@ -5,8 +5,10 @@ Call :meth:`GraspEngine.step` once per frame *after* :meth:`vgrasp.tracking.Hand
 
 1. the grab/pinch FSM (:class:`vgrasp.gestures.grab.GraspFSM`, thresholds from the hand id's
    calibrated thumb metacarpal ``m``) is fed the tracked hand;
-2. the physics contacts between that hand and every registered object are read and wrapped into
-   typed records (:func:`vgrasp.contacts.contacts_from_pybullet`);
+2. the physics contacts between that hand and every registered object are read and aggregated per
+   finger into one checked record (:func:`vgrasp.contacts.contacts_from_pybullet`); PyBullet is asked
+   for a hand's points at most once per physics state (:meth:`GraspEngine.contact_points`), and the
+   two-hand step and the session's contact test reuse that read;
 3. not holding: when the FSM is in the gesture state and an object's contacts pass Rule 1, Rule 2
    and anti-disturbance (:func:`vgrasp.rules.evaluate`), the object's frame is fixed to the palm by a
    constraint at the current relative pose (attach), and the FSM moves to S3;
@@ -33,11 +35,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 import pybullet
 
 from .config import GraspConfig
-from .contacts import ContactSet, FingerContacts, aggregate_by_finger, contacts_from_pybullet
+from .contacts import FingerContacts, contacts_from_pybullet, pooled_from_pybullet
 from .gestures.grab import GraspFSM, HandState, apply_snapback, scale_length
 from .leap.frame import Frame
 from .rules import ObjectProps, evaluate
@@ -51,7 +52,7 @@ ATTACH_MAX_FORCE_N = 500.0
 #: (m/s²): Leap velocities are noisy, and a human hand rarely exceeds ~50 m/s² (fast flapping).
 MAX_HAND_ACCELERATION = 50.0
 
-_NO_CONTACTS = aggregate_by_finger(contacts_from_pybullet((), -1, {}))
+_NO_CONTACTS = contacts_from_pybullet((), -1, {})
 
 #: The two sides of a two-hand grasp, in the order of its virtual fingers (thumb row, index row); the
 #: object is fixed to the first one's palm. ``Event.side`` of a two-hand grasp's events.
@@ -137,6 +138,10 @@ class GraspEngine:
         self.last_step: dict = {}  # side -> the FSM's GestureStep of the latest frame
         # bound once: BulletClient.__getattr__ builds a new functools.partial on every access
         self._contact_points = self.sim.client.getContactPoints
+        # getContactPoints results of the current physics state: {(hand body, object or None): points},
+        # valid while sim.steps == self._read_at and the engine has not changed the world
+        self._read: dict = {}
+        self._read_at = -1
 
     # -- setup -----------------------------------------------------------------------------------
     def register_object(self, body: int, props: ObjectProps) -> None:
@@ -202,25 +207,52 @@ class GraspEngine:
             a = [x * (MAX_HAND_ACCELERATION / n) for x in a]
         return a
 
+    def contact_points(self, side: str, obj: int | None = None) -> list:
+        """``getContactPoints`` of ``side``'s hand body (with ``obj`` only, when given) in the current physics
+        state, asked of PyBullet at most once: a read of all the hand's points also serves each object
+        (PyBullet's own filter by both bodies gives the same points in the same order)."""
+        return self._points(self.tracker.bodies[side].body, obj)
+
+    def _points(self, hand_body: int, obj: int | None = None) -> list:
+        read = self._read
+        if self._read_at != self.sim.steps:
+            read.clear()
+            self._read_at = self.sim.steps
+        pts = read.get((hand_body, None))
+        if pts is not None:
+            return pts if obj is None else [p for p in pts if p[2] == obj]
+        pts = read.get((hand_body, obj))
+        if pts is None:
+            pts = read[hand_body, obj] = (self._contact_points(bodyA=hand_body) if obj is None
+                                          else self._contact_points(bodyA=hand_body, bodyB=obj))
+        return pts
+
+    def _world_changed(self) -> None:
+        """A constraint or a pose the engine set: the next read asks PyBullet again."""
+        self._read_at = -1
+
+    def _touched(self, side: str) -> set[int]:
+        """The registered objects ``side``'s hand has contact points with (== ``set(contacts(side))``)."""
+        objects = self.objects
+        return {p[2] for p in self.contact_points(side) if p[2] in objects}
+
     def contacts(self, side: str) -> dict[int, FingerContacts]:
         """The hand's current contacts with registered objects, aggregated per finger: ``{body: FingerContacts}``."""
         body = self.tracker.bodies[side]
-        pts = self._contact_points(bodyA=body.body)
         by_obj: dict[int, list] = {}
-        for p in pts:
+        for p in self._points(body.body):
             if p[2] in self.objects:
                 by_obj.setdefault(p[2], []).append(p)
-        return {o: aggregate_by_finger(contacts_from_pybullet(v, o, body.link_map, body.body))
-                for o, v in sorted(by_obj.items())}
+        return {o: contacts_from_pybullet(v, o, body.link_map, body.body) for o, v in sorted(by_obj.items())}
 
     def _held_contacts(self, body, obj: int) -> FingerContacts:
         """The hand's contacts with the one object it holds (== ``contacts(side).get(obj)``).
 
-        PyBullet filters by both bodies itself: the same points in the same order, without the
-        hand's other contacts (e.g. with the table).
+        Unless all the hand's points were read already, PyBullet filters by both bodies itself: the
+        same points in the same order, without the hand's other contacts (e.g. with the table).
         """
-        pts = self._contact_points(bodyA=body.body, bodyB=obj)
-        return aggregate_by_finger(contacts_from_pybullet(pts, obj, body.link_map, body.body)) if pts else _NO_CONTACTS
+        pts = self._points(body.body, obj)
+        return contacts_from_pybullet(pts, obj, body.link_map, body.body) if pts else _NO_CONTACTS
 
     def evaluate(self, side: str, obj: int, contacts: FingerContacts, hand_acceleration=None):
         """The rules on one object's aggregated contacts; returns the explain record."""
@@ -285,22 +317,12 @@ class GraspEngine:
     def pooled_contacts(self, obj: int) -> FingerContacts:
         """Both hands' contacts with ``obj`` as two virtual fingers: every point of the first of
         :data:`TWO_HANDS` aggregated as the thumb row, every point of the second as the index row (a hand
-        without contact, or untracked, gives no row)."""
-        sets = []
-        for code, side in enumerate(TWO_HANDS):
-            body = self.tracker.bodies.get(side)
-            if body is None:
-                continue
-            cs = contacts_from_pybullet(self._contact_points(bodyA=body.body, bodyB=obj), obj, body.link_map, body.body)
-            if len(cs.elements):
-                sets.append(ContactSet(cs.points, cs.normals, cs.forces, [code] * len(cs.elements), cs.bones))
-        if not sets:
-            return _NO_CONTACTS
-        return aggregate_by_finger(ContactSet(np.concatenate([c.points for c in sets]),
-                                              np.concatenate([c.normals for c in sets]),
-                                              np.concatenate([c.forces for c in sets]),
-                                              np.concatenate([c.elements for c in sets]),
-                                              tuple(b for c in sets for b in c.bones)))
+        without contact, or untracked, gives no row). The points are the frame's read
+        (:meth:`contact_points`)."""
+        bodies = self.tracker.bodies
+        hands = [(self._points(bodies[side].body, obj), bodies[side].link_map, bodies[side].body) if side in bodies
+                 else ((), {}, None) for side in TWO_HANDS]
+        return pooled_from_pybullet(hands, obj)
 
     def _step_two_hands(self, frame: Frame, seen: set) -> list[Event]:
         t, fid = frame.timestamp, frame.frame_id
@@ -308,7 +330,7 @@ class GraspEngine:
         if self.pair is None:
             if not all(side in seen for side in TWO_HANDS) or any(self.held(side) is not None for side in TWO_HANDS):
                 return []
-            touched = [set(self.contacts(side)) for side in TWO_HANDS]
+            touched = [self._touched(side) for side in TWO_HANDS]
             for obj in sorted(set.intersection(*touched)):
                 ex = self.evaluate(BOTH, obj, self.pooled_contacts(obj))
                 self.last_explain[BOTH] = ex
@@ -331,6 +353,7 @@ class GraspEngine:
                             "grace period starts", ex.to_dict(), data))
         if t - p.fail_since > self.config.hold_grace_s:
             self.sim.client.removeConstraint(p.constraint)
+            self._world_changed()
             self.pair = None
             ev.append(Event(t, fid, BOTH, "release", p.obj,
                             f"both hands let go for more than {self.config.hold_grace_s} s", ex.to_dict(), data))
@@ -354,6 +377,7 @@ class GraspEngine:
         constraint = c.createConstraint(hand_body, -1, obj, -1, pybullet.JOINT_FIXED, [0, 0, 0],
                                         list(rp), [0, 0, 0], parentFrameOrientation=list(rq))
         c.changeConstraint(constraint, maxForce=ATTACH_MAX_FORCE_N)
+        self._world_changed()
         return constraint, op
 
     # -- attach / release ----------------------------------------------------------------------------
@@ -371,6 +395,7 @@ class GraspEngine:
         obj = s.held
         if s.constraint is not None:
             c.removeConstraint(s.constraint)
+            self._world_changed()
         s.constraint = None
         s.held = None
         s.fail_since = None
@@ -382,6 +407,7 @@ class GraspEngine:
             pos, orn = apply_snapback(op, oq, snapback, s.state)
             c.resetBasePositionAndOrientation(obj, pos.tolist(), orn.tolist())
             c.resetBaseVelocity(obj, [0, 0, 0], [0, 0, 0])
+            self._world_changed()
             ev.append(Event(frame.timestamp, frame.frame_id, side, "snapback", obj,
                             f"back {snapback.steps_back} frames to t={snapback.state.timestamp:.4f} s (stop: {snapback.stop})",
                             data={"steps_back": snapback.steps_back, "stop": snapback.stop,

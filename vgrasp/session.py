@@ -171,7 +171,6 @@ class Session:
         # this frame's (position, orientation) of every tracked object's base (centre-of-mass frame), read
         # once after the engine; the browser view sends these instead of reading them again (docs/view.md)
         self.object_poses: dict[int, tuple] = {}
-        self._contacts = self.sim.client.getContactPoints
         self._t_last: float | None = None
         self.frames = 0
         # measurements, in bounded summaries (vgrasp.summary): errors in mm
@@ -231,8 +230,8 @@ class Session:
 
     def touching(self, side: str) -> bool:
         """Whether ``side``'s physics hand touches any body (an object, the table, the other hand)."""
-        body = self.tracker.bodies.get(side)
-        return body is not None and len(self._contacts(bodyA=body.body)) > 0
+        # the engine's read of this physics state (asked of PyBullet once, shared with the grasp engine)
+        return side in self.tracker.bodies and len(self.engine.contact_points(side)) > 0
 
     def measure(self, frame: Frame) -> None:
         """Record this frame's errors and gesture agreement (after :meth:`step`)."""

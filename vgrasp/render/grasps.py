@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ..contacts import aggregate_by_finger, contacts_from_pybullet
+from ..contacts import contacts_from_pybullet
 from ..observe import Observer, Tick, notify
 from ..units import FINGERS
 from .movie import default_every
@@ -153,8 +153,7 @@ class GraspObserver:
         sim = self.world.sim
         c = sim.client
         hand, obj = self.world.hand, self.world.body.body_id
-        fc = aggregate_by_finger(contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj), obj,
-                                                        hand.link_map, hand.body))
+        fc = contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj), obj, hand.link_map, hand.body)
         ph = self.phase(n)
         lines = [f"{self.label}  step {n}  t = {n * self.protocol.timestep_s:6.3f} s", PHASE_TEXT.get(ph, ph)]
         if self.ref is not None:

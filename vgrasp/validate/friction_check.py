@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 from ..config import GraspConfig
 from ..configio import Config, integer, number
 from ..errors import InputError
-from ..contacts import aggregate_by_finger, contacts_from_pybullet
+from ..contacts import contacts_from_pybullet
 from ..hand.model import HandModel
 from ..hand.pads import PadConfig, distal_frames, pad_centres
 from ..objects.library import resolve_object
@@ -375,8 +375,7 @@ class CheckWorld:
             if moved > cfg.slip_m:
                 break
         held = moved <= cfg.slip_m
-        fc = aggregate_by_finger(contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj), obj,
-                                                        hand.link_map, hand.body))
+        fc = contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj), obj, hand.link_map, hand.body)
         return Run(held, moved, total[:2] / ran, fc, pressed[:2] / n_avg)
 
     @staticmethod

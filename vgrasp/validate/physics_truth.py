@@ -48,7 +48,7 @@ import numpy as np
 import pybullet
 
 from ..configio import Config, choice, custom, integer, number
-from ..contacts import aggregate_by_finger, contacts_from_pybullet
+from ..contacts import contacts_from_pybullet
 from ..hand.model import HandModel
 from ..hand.pads import PadConfig, distal_frames
 from ..hand.urdf import capsule_segment
@@ -401,8 +401,8 @@ class TruthWorld:
             for _ in range(n_close):
                 step()
         steps = n_close
-        fc = aggregate_by_finger(contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj_id), obj_id,
-                                                        hand.link_map, hand.body))
+        fc = contacts_from_pybullet(c.getContactPoints(bodyA=hand.body, bodyB=obj_id), obj_id, hand.link_map,
+                                    hand.body)
         fingers = tuple(FINGERS[i] for i in fc.fingers.tolist())
         forces = tuple(round(float(f), 6) for f in fc.forces.tolist())
         palm_contact = fc.palm is not None
