@@ -66,3 +66,25 @@ def test_per_fold_agreement_is_what_the_docs_report(scale, pinch, capsys):
         cfg = GraspConfig()
         assert (out["grab"]["alpha"], out["grab"]["beta"]) == (cfg.alpha, cfg.beta)
         assert (out["pinch"]["alpha"], out["pinch"]["beta"]) == (cfg.pinch_alpha, cfg.pinch_beta)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pinch.json.lz", "grab.json.lz"])
+def test_the_replayed_session_agrees_as_the_offline_measure(name):
+    """``vgrasp replay``'s engine (the physics session) uses the configured scale and pinch value: its
+    gesture agreement is the offline :func:`gesture_agreement` of the same config, default and device."""
+    from vgrasp.config import GraspConfig, load_config
+    from vgrasp.gestures.grab import gesture_agreement
+    from vgrasp.leap.playback import read_recording
+    from vgrasp.replay import replay
+
+    path = recording(name)
+    frames = read_recording(path).frames
+    got = {}
+    for which, cfg in (("default", GraspConfig()), ("device", load_config(SCRIPT.parent / "gesture_device_agreement.toml"))):
+        g = replay(path, grasp_config=cfg).report["gesture"]
+        off = gesture_agreement(frames, None, cfg)
+        assert g["grab_agreement"] == pytest.approx(off["grab_agreement"], abs=1e-4)
+        assert g["pinch_agreement"] == pytest.approx(off["pinch_agreement"], abs=1e-4)
+        got[which] = g["pinch_agreement"]
+    assert got["device"] >= 0.99 and got["default"] < 0.92  # pinch.json 0.909 → 0.997, grab.json 0.893 → 1.0
