@@ -252,12 +252,12 @@ def test_frames_carry_what_pybullet_reads_now_and_the_state_the_engine_holds(nam
     assert checked["frames"] == feed.frame_no > 100 and checked["contacts"] > 10 and checked["reasons"] > 10
 
 
-def _ws_messages(server, until, timeout_s: float = 10.0) -> list:
-    """Messages a WebSocket client of ``server`` receives until ``until(messages)`` holds."""
+def _ws_messages(port: int, until, timeout_s: float = 10.0) -> list:
+    """Messages a WebSocket client of the view server on ``port`` receives until ``until(messages)`` holds."""
     from websockets.sync.client import connect
 
     got: list = []
-    with connect(f"ws://127.0.0.1:{server.port}/ws", open_timeout=timeout_s) as ws:
+    with connect(f"ws://127.0.0.1:{port}/ws", open_timeout=timeout_s) as ws:
         while not until(got):
             msg = ws.recv(timeout=timeout_s)
             got.append(json.loads(msg) if isinstance(msg, str) else msg)
@@ -280,7 +280,7 @@ def test_the_feed_keeps_only_the_latest_events_for_a_page(monkeypatch, kept):
     assert feed.events_since(n - 1) == ([feed.events[-1]], n) and feed.events_since(n) == ([], n)
     assert feed.scene["max_events"] == kept
     with ViewServer(feed) as server:
-        got = _ws_messages(server, lambda m: any(isinstance(x, bytes) for x in m))
+        got = _ws_messages(server.port, lambda m: any(isinstance(x, bytes) for x in m))
     sent = [e for m in got if isinstance(m, dict) and m["type"] == "events" for e in m["events"]]
     assert [e["seq"] for e in sent] == list(range(n - kept, n))
 
@@ -306,9 +306,81 @@ def test_cli_prints_the_view_url_first_on_stderr(tmp_path):
     assert proc.returncode == 0, proc.stderr
     first = proc.stderr.splitlines()[0]
     assert re.fullmatch(r"view: http://127\.0\.0\.1:\d+/", first), first
+    assert LINGERING not in proc.stderr  # not a terminal: the view ends with the run
     doc = json.loads(proc.stdout)
     assert doc["view"]["frames"] == doc["frames"]["valid"] and doc["export_html"] == str(tmp_path / "p.html")
     assert (tmp_path / "p.html").stat().st_size > 1_000_000
+
+
+LINGERING = "view: the run has ended; still serving its last frame"
+
+
+def _replay_cmd(*extra) -> list:
+    return [sys.executable, "-m", "vgrasp", "replay", str(recording("pinch.json.lz")), "--scene", "pinch_demo",
+            "--view", "--json", *extra]
+
+
+@pytest.mark.parametrize("flag,interactive,stopped,want", [
+    (None, False, False, 0.0), (None, True, False, float("inf")), (None, True, True, 0.0),
+    (2.5, False, False, 2.5), (2.5, True, True, 2.5), (0.0, True, False, 0.0)])
+def test_the_view_lingers_on_a_terminal_or_when_asked(flag, interactive, stopped, want):
+    from argparse import Namespace
+
+    from vgrasp.cli._view import linger_seconds
+
+    assert linger_seconds(Namespace(linger=flag), stopped_by_user=stopped, interactive=interactive) == want
+
+
+def _last_frame_no(port: int) -> int:
+    got = _ws_messages(port, lambda m: any(isinstance(x, bytes) for x in m))
+    return int(np.frombuffer(next(x for x in got if isinstance(x, bytes)), "<f4")[2])
+
+
+def test_replay_linger_keeps_serving_the_end_state_then_exits():
+    import time
+
+    proc = subprocess.Popen(_replay_cmd("--linger", "3"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(re.fullmatch(r"view: http://127\.0\.0\.1:(\d+)/", proc.stderr.readline().strip()).group(1))
+        line = proc.stderr.readline()
+        assert line.startswith(LINGERING) and "for 3 s" in line, line
+        t = time.monotonic()
+        assert urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5).status == 200
+        last = _last_frame_no(port)
+        out, err = proc.communicate(timeout=60)
+        assert time.monotonic() - t >= 2.0
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    doc = json.loads(out)
+    assert last == doc["view"]["frames"] - 1  # the end state
+
+
+def test_on_a_terminal_replay_view_serves_until_ctrl_c():
+    import os
+    import pty
+    import select
+    import signal
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(_replay_cmd(), stdin=slave, stdout=slave, stderr=slave, close_fds=True)
+    os.close(slave)
+    seen = b""
+    try:
+        while LINGERING.encode() not in seen:
+            ready, _, _ = select.select([master], [], [], 60)
+            assert ready and proc.poll() is None, seen[-2000:]
+            seen += os.read(master, 65536)
+        port = int(re.search(rb"view: http://127\.0\.0\.1:(\d+)/", seen).group(1))
+        assert b"until Ctrl-C" in seen
+        select.select([], [], [], 1.0)
+        assert proc.poll() is None  # still serving
+        assert _last_frame_no(port) > 0
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        proc.kill()
+        os.close(master)
 
 
 def test_demo_view_feeds_the_scripted_grasp(tmp_path):

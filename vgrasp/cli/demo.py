@@ -4,7 +4,7 @@ from __future__ import annotations
 from ..observe import progress_observer
 from . import policy
 from ._common import print_json, progress
-from ._view import served
+from ._view import linger, served
 
 
 def register(sub) -> None:
@@ -26,14 +26,19 @@ def run(args) -> int:
 
     policy.check_view(args)
     out = policy.out_dir(args.out, "demo", fresh=args.fresh)
-    with served(args, pace=True) as (feed, _server):
+    with served(args, pace=True) as (feed, server):
         with progress("demo", enabled=not args.json and not args.view) as update:
             r = run_demo(out.stage, observer=progress_observer(update), view=feed)
-    out.commit()
-    r = _relocate(r, out)
+        out.commit()
+        _show(args, _relocate(r, out))
+        linger(args, server)  # the end state stays in the browser (docs/view.md)
+    return 0
+
+
+def _show(args, r) -> None:
     if args.json:
         print_json(r)
-        return 0
+        return
     print(f"vgrasp demo — {r['frames']} frames ({r['duration_s']} s of scripted hand motion), "
           f"rules: Rule 2 pairing '{r['config']['pairing']}', θ = {r['config']['angle_deg']}°")
     for e in r["events"]:
@@ -45,7 +50,6 @@ def run(args) -> int:
     print(f"picture: {r['picture']}")
     for line in r["shooting"]["lines"]:
         print(line)
-    return 0
 
 
 def _relocate(obj, out):

@@ -9,7 +9,7 @@ from ..hand.calibrate import DEFAULT_CALIBRATION_FRAMES, MIN_FRAMES
 from ..leap.live import DEFAULT_CONNECT_TIMEOUT_S, DEFAULT_MAX_MESSAGE_BYTES, DEFAULT_URL
 from . import policy
 from ._common import print_json
-from ._view import served
+from ._view import linger, served
 
 #: Engine events printed as they happen (the others — rules_failing, gesture_enter/leave — are in the JSON).
 PRINTED_EVENTS = ("attach", "release", "snapback", "tracking_lost")
@@ -98,26 +98,32 @@ def run(args) -> int:
             raise KeyboardInterrupt
         stop["requested"] = True
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
-        with served(args, pace=False) as (feed, _server):
+    with served(args, pace=False) as (feed, server):
+        previous = signal.signal(signal.SIGINT, on_sigint)
+        try:
             r = run_live(args.url, scene=scene, seconds=args.seconds, record=None if record is None else record.partial, side=args.hand,
                          calibration_frames=args.calibration_frames, connect_timeout_s=args.connect_timeout,
                          max_message_bytes=args.max_message_bytes, sim_config=SimConfig(hands_collide=args.hands_collide),
                          on_event=on_event, on_notice=on_notice, should_stop=lambda: stop["requested"], view=feed)
             if feed is not None:
                 r["view"] = {"frames": feed.frame_no, "publish_us_median": feed.view_cost_us()}
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if record is not None:
-        record.commit()
-        r["record"] = args.record
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        if record is not None:
+            record.commit()
+            r["record"] = args.record
+        _show(args, r)
+        # the end state stays in the browser (docs/view.md); not by default after a Ctrl-C ended the session
+        linger(args, server, stopped_by_user=stop["requested"])
+    return 0
+
+
+def _show(args, r) -> None:
     if args.json:
         print_json(r)
-        return 0
+        return
     lat = r["latency_ms"]
     held = ", ".join(f"{o['name']} {o['attached_s']:.2f} s" for o in r["objects"] if o["attached_s"] > 0) or "nothing"
     print(f"{r['frames']} frames in {r['seconds']:.1f} s, {r['reconnects']} reconnect(s); latency p50 "
           f"{lat['p50']:.2f} ms, p99 {lat['p99']:.2f} ms, max {lat['max']:.2f} ms; held: {held}"
           + (f"; recorded to {r['record']}" if r["record"] else ""))
-    return 0

@@ -176,7 +176,8 @@ def add_out_dir(p: argparse.ArgumentParser, default: str | None, what: str, *, r
 
 
 def add_view(p: argparse.ArgumentParser) -> None:
-    """``--view`` and its server flags (docs/view.md): ``--port``, ``--host``, ``--tls-cert``, ``--tls-key``."""
+    """``--view`` and its server flags (docs/view.md): ``--port``, ``--host``, ``--tls-cert``, ``--tls-key``,
+    ``--linger``."""
     p.add_argument("--view", action="store_true",
                    help="serve the browser view (prints 'view: URL' as the first stderr line; docs/view.md)")
     p.add_argument("--port", type=count(0, 65535), default=0, metavar="P", help="with --view: the port (0 = a free one)")
@@ -185,13 +186,17 @@ def add_view(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tls-cert", type=input_file, default=None, metavar="PEM",
                    help="with --view: serve HTTPS with this certificate (headset browsers need HTTPS off localhost)")
     p.add_argument("--tls-key", type=input_file, default=None, metavar="PEM", help="with --view: the certificate's key")
+    p.add_argument("--linger", type=number(0), default=None, metavar="S",
+                   help="with --view: after the run, keep serving its end state S seconds (default: until Ctrl-C "
+                        "when stdin and stderr are a terminal and the run did not end by Ctrl-C, else not at all)")
 
 
 def check_view(args) -> None:
     """The view flags agree: server flags only with ``--view``, a certificate with its key."""
     if not args.view:
         given = [f for f, v in (("--port", args.port), ("--tls-cert", args.tls_cert), ("--tls-key", args.tls_key))
-                 if v not in (0, None)] + (["--host"] if args.host != "127.0.0.1" else [])
+                 if v not in (0, None)] + (["--host"] if args.host != "127.0.0.1" else []) + (
+                     ["--linger"] if args.linger is not None else [])
         if given:
             raise InputError(f"{', '.join(given)} need --view")
     if (args.tls_cert is None) != (args.tls_key is None):

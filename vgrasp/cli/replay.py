@@ -5,7 +5,7 @@ from ..observe import progress_observer
 from ..errors import InputError
 from . import policy
 from ._common import print_json, progress
-from ._view import served
+from ._view import linger, served
 
 
 def register(sub) -> None:
@@ -42,25 +42,32 @@ def run(args) -> int:
     export = policy.out_file(args.export_html, suffixes=(".html",)) if args.export_html is not None else None
     rec = read_recording(args.file)
     policy.check_hand(rec.frames, args.hand, args.file)
-    with served(args, pace=True, keep=export is not None) as (feed, _server):
+    with served(args, pace=True, keep=export is not None) as (feed, server):
         with progress(f"replay {args.file}", enabled=not args.json and not args.view) as update:
             result = replay(args.file, hand=args.hand, recording=rec, scene=scene, observer=progress_observer(update),
                             view=feed, sim_config=SimConfig(hands_collide=args.hands_collide))
-    r = result.report
-    if feed is not None:
-        r["view"] = {"frames": feed.frame_no, "publish_us_median": feed.view_cost_us()}
-    if export is not None:
-        from ..view.export import export_html
+        r = result.report
+        if feed is not None:
+            r["view"] = {"frames": feed.frame_no, "publish_us_median": feed.view_cost_us()}
+        if export is not None:
+            from ..view.export import export_html
 
-        export.partial.write_text(export_html(feed.kept, title=f"vgrasp replay {args.file}"), encoding="utf-8")
-        export.commit()
-        r["export_html"] = args.export_html
-    if not r["frames"]["valid"]:  # no figure is ever reported for zero frames
-        drops = ", ".join(f"{k} {v}" for k, v in r["frames"]["dropped"].items()) or "none"
-        raise InputError(f"{args.file}: no valid frames to replay ({r['frames']['read']} read; dropped: {drops})")
+            export.partial.write_text(export_html(feed.kept, title=f"vgrasp replay {args.file}"), encoding="utf-8")
+            export.commit()
+            r["export_html"] = args.export_html
+        if not r["frames"]["valid"]:  # no figure is ever reported for zero frames
+            drops = ", ".join(f"{k} {v}" for k, v in r["frames"]["dropped"].items()) or "none"
+            raise InputError(f"{args.file}: no valid frames to replay ({r['frames']['read']} read; dropped: {drops})")
+        _show(args, r)
+        linger(args, server)  # the end state stays in the browser (docs/view.md)
+    return 0
+
+
+def _show(args, r) -> None:
+    """The report: JSON, or the human summary."""
     if args.json:
         print_json(r)
-        return 0
+        return
     from rich.console import Console
     from rich.table import Table
 
@@ -90,7 +97,6 @@ def run(args) -> int:
     ph = r["physics"]
     con.print(f"physics: {ph['steps']} steps, {ph['gaps']} long gaps, faults {ph['faults'] or 'none'}; "
               f"real-time factor {r['realtime_factor']}")
-    return 0
 
 
 def _share(v) -> str:
