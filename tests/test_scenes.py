@@ -15,9 +15,10 @@ from vgrasp.sim.scene import load_scene_into
 
 SCENES = shipped_scenes()
 #: A scene object on its support may move this much (m) in a second with no hand. The ~1 mm an object rises
-#: onto PyBullet's contact margin is settled before the records are taken; measured: upright objects then
-#: move < 0.1 mm, the pepper shaker lying on its side (pinch_demo) rolls 3.9 mm on its uneven profile.
-STILL_M = 0.005
+#: onto PyBullet's contact margin is settled before the records are taken; measured: every shipped object then
+#: moves < 0.1 mm (the pepper shaker lying in pinch_demo 0.05 mm, since it rests on a face of its 24-sided
+#: mesh; on an edge, as first shipped, it rolled 3.9 mm: docs/sessions.md).
+STILL_M = 0.001
 #: "Within reach" of the recorded right hands: an object's nearest point at most this far (m) from the median
 #: right palm of the shared recordings (a forearm's short reach; the palm moves 5-10 cm in the recordings).
 REACH_M = 0.15

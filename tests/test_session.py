@@ -1,6 +1,8 @@
 """Replays with a scene: the engine judges the shared grasp recordings, and the report keeps its meaning."""
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import json
 
 import pytest
@@ -8,6 +10,7 @@ import pytest
 from conftest import recording
 from vgrasp.cli import main
 from vgrasp.leap.playback import read_recording
+from vgrasp.objects.scenes import load_scene
 from vgrasp.replay import replay
 from vgrasp.session import DeviceLatch
 
@@ -45,6 +48,45 @@ def holds(report) -> list[tuple[float, float, str]]:
             out.append((since, e["t"], e["reason"]))
             since = None
     return out
+
+
+def shifted(scene, dx: float, dy: float, dz: float):
+    """``scene`` with its objects moved by (dx, dy, dz) m; dz moves the table top (and what stands on it) too."""
+    objs = tuple(dataclasses.replace(o, position=tuple(p + d for p, d in zip(o.position, (dx, dy, dz))))
+                 for o in scene.objects)
+    table = scene.table
+    if table is not None:
+        table = dataclasses.replace(table, top_z=table.top_z + dz)
+    return dataclasses.replace(scene, objects=objs, table=table)
+
+
+def judge(report, phases, n_holds: int) -> tuple[bool, list]:
+    """Whether a demo replay did what its recording shows: ``n_holds`` holds, each inside one of the device's
+    gesture phases (± PHASE_SLACK_S), one released by the hand opening; and the holds."""
+    got = holds(report)
+    ok = (len(got) == n_holds
+          and all(any(a - PHASE_SLACK_S <= on and off <= b + PHASE_SLACK_S for a, b in phases) for on, off, _ in got)
+          and any("left the gesture state" in why for *_, why in got))
+    return ok, got
+
+
+#: A demo scene must keep working when its object is placed a little differently: ±1 mm in x and y. The
+#: physics of a free object in a closing hand is chaotic (docs/sessions.md, Robustness), so a demo that
+#: works at one point only is one float rounding away from not working.
+SHIFT_M = 0.001
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,scene,n_holds", [("grab.json.lz", "grab_demo", 2), ("pinch.json.lz", "pinch_demo", 1)])
+def test_the_demo_scenes_work_for_every_small_shift_of_their_object(name, scene, n_holds):
+    path = recording(name)
+    phases, base = device_phases(path), load_scene(scene)
+    failed = []
+    for dx, dy in itertools.product((-SHIFT_M, 0.0, SHIFT_M), repeat=2):
+        ok, got = judge(replay(path, hand="right", scene=shifted(base, dx, dy, 0.0)).report, phases, n_holds)
+        if not ok:
+            failed.append(((dx, dy), got))
+    assert not failed, failed
 
 
 @pytest.mark.slow

@@ -2,7 +2,7 @@
 
 For every offset (dx, dy, dz) in {-d, 0, +d}^3 (dz moves the table top, and the object stood on it, with
 it) the recording is replayed with the shifted scene and judged as ``tests/test_session.py`` judges the
-shipped one: the expected number of holds, each inside one of the device's gesture phases (± 0.3 s), one
+shipped one (its ``shifted`` and ``judge``): the expected number of holds, each inside one of the device's gesture phases (± 0.3 s), one
 released by the hand opening. Prints one line per offset and the pass count (docs/sessions.md quotes it).
 
     PYTHONPATH=$PWD python experiments/scenes/demo_robustness.py grab.json.lz grab_demo 2 [--step-mm 1]
@@ -10,7 +10,6 @@ released by the hand opening. Prints one line per offset and the pass count (doc
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import sys
 from pathlib import Path
@@ -19,26 +18,9 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from conftest import recording  # noqa: E402
-from test_session import PHASE_SLACK_S, device_phases, holds  # noqa: E402
+from test_session import device_phases, judge, shifted  # noqa: E402
 from vgrasp.objects.scenes import load_scene  # noqa: E402
 from vgrasp.replay import replay  # noqa: E402
-
-
-def shifted(scene, dx: float, dy: float, dz: float):
-    objs = tuple(dataclasses.replace(o, position=tuple(p + d for p, d in zip(o.position, (dx, dy, dz))))
-                 for o in scene.objects)
-    table = scene.table
-    if table is not None:
-        table = dataclasses.replace(table, top_z=table.top_z + dz)
-    return dataclasses.replace(scene, objects=objs, table=table)
-
-
-def judge(report, phases, n_holds: int) -> tuple[bool, list]:
-    got = holds(report)
-    ok = (len(got) == n_holds
-          and all(any(a - PHASE_SLACK_S <= on and off <= b + PHASE_SLACK_S for a, b in phases) for on, off, _ in got)
-          and any("left the gesture state" in why for *_, why in got))
-    return ok, got
 
 
 def main(argv=None) -> int:
