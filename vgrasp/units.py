@@ -34,12 +34,13 @@ LEAP2WORLD_AXES = tuple(int(i) for i in np.argmax(np.abs(LEAP2WORLD_ROT), axis=1
 LEAP2WORLD_SIGN = np.array([LEAP2WORLD_ROT[i, j] for i, j in enumerate(LEAP2WORLD_AXES)])
 if not np.array_equal(np.abs(LEAP2WORLD_ROT).sum(axis=1), np.ones(3)):  # pragma: no cover - a constant
     raise ValueError(f"LEAP2WORLD_ROT must be a signed permutation, got {LEAP2WORLD_ROT.tolist()}")
+_AXES_INDEX = np.array(LEAP2WORLD_AXES, dtype=np.intp)  # an index array: a tuple is converted on every use
 
 
 def leap_vector_to_world(v) -> np.ndarray:
     """Rotate Leap-frame direction(s) ``(..., 3)`` into world axes (no scaling)."""
     v = np.asarray(v, dtype=float)
-    return v[..., LEAP2WORLD_AXES] * LEAP2WORLD_SIGN
+    return v[..., _AXES_INDEX] * LEAP2WORLD_SIGN
 
 
 def leap_point_to_world(p_mm) -> np.ndarray:

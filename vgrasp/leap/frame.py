@@ -73,6 +73,10 @@ def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
 _MAIN_FIELDS = (("palm_position", (3,)), ("palm_normal", (3,)), ("palm_direction", (3,)), ("palm_velocity", (3,)),
                 ("joints", (5, 4, 3)))
 
+#: Per row of :meth:`HandFrame.from_leap`'s stacked (24, 3) array the factor to metres: the position,
+#: the velocity and the joints are mm, the normal and the direction unit vectors (× 1.0 is exact).
+_ROW_UNITS = np.array([MM, 1.0, 1.0] + [MM] * 21)[:, None]
+
 
 def _unit(name: str, a: np.ndarray) -> np.ndarray:
     """A checked finite (3,) array as a unit vector, or :class:`FrameError` when it is not one."""
@@ -92,7 +96,7 @@ def _strength(name: str, value) -> float | None:
         v = float(value)
     except (TypeError, ValueError, OverflowError) as exc:
         raise FrameError("bad_shape", f"{name} must be a number, got {value!r:.40}") from exc
-    if not np.isfinite(v):
+    if not math.isfinite(v):
         raise FrameError("non_finite", f"{name} is not finite")
     return min(1.0, max(0.0, v))
 
@@ -224,8 +228,7 @@ class HandFrame:
                 _raw(name, value, shape)
             raise FrameError("bad_shape", "hand fields have the wrong shape")  # pragma: no cover
         w = leap_vector_to_world(rows)  # an exact signed permutation (units.py)
-        w[[0, 3]] *= MM
-        w[4:] *= MM
+        w *= _ROW_UNITS
         return cls(side=side, hand_id=hand_id, palm_position=w[0], palm_normal=w[1], palm_direction=w[2],
                    palm_velocity=w[3], joints=w[4:].reshape(5, 4, 3),
                    carp=None if carp_mm is None else leap_point_to_world(_raw("carp", carp_mm, (5, 3))),
