@@ -308,14 +308,13 @@ def _aggregate_one(pts: list, nrms: list, frcs: list):
     """One element's aggregate from plain lists: (point [3], normal [3], total force)."""
     if len(pts) == 1:
         return pts[0], nrms[0], frcs[0]
-    nan = [f != f for f in frcs]
-    if any(nan):
-        if not all(nan):
+    # forces are checked finite or NaN (unknown): the total is NaN iff one of them is
+    total = sum(frcs)
+    if total != total:
+        if not all(f != f for f in frcs):
             raise ValueError(f"one finger mixes contacts with and without a force, got forces {frcs}")
-        total = float("nan")
         ws = None
     else:
-        total = sum(frcs)
         ws = [f / total for f in frcs] if total > 0 else None
     if ws is None:
         k = len(pts)

@@ -171,6 +171,8 @@ class HandModel:
             "limits": np.stack([x.limits for x in f]),  # (5,4,2)
         }
         stack["root_t"] = np.ascontiguousarray(stack["root_rot"].transpose(0, 2, 1))  # (5,3,3) palm2root
+        stack["lower"] = np.ascontiguousarray(stack["limits"][..., 0])  # (5,4): clamp's bounds, sliced once
+        stack["upper"] = np.ascontiguousarray(stack["limits"][..., 1])
         object.__setattr__(self, "_stack", stack)
 
     # -- accessors ---------------------------------------------------------------------------
@@ -186,8 +188,8 @@ class HandModel:
 
     def clamp(self, angles) -> np.ndarray:
         """Angles ``(5, 4)`` clipped to the joint limits (NaN stays NaN)."""
-        lim = self.limits
-        return np.clip(angles, lim[..., 0], lim[..., 1])
+        st = self._stack
+        return np.clip(angles, st["lower"], st["upper"])
 
     # -- kinematics ------------------------------------------------------------------------------
     def fk(self, angles) -> np.ndarray:
