@@ -175,3 +175,30 @@ def test_without_two_hand_judging_nothing_attaches(sim):
     the pressing palms, measured ~99 mm) — the engine's attach is what makes the hold independent of it."""
     events, _, _ = _run_two_hands(sim, two_hands=False)
     assert not any(e.kind == "attach" for e in events)
+
+
+def test_the_two_hand_step_reuses_the_frames_read_of_the_contacts(sim):
+    """PyBullet is asked for each hand's contact points at most once a frame: the two-hand step's touched
+    objects, pooled contacts and per-hand grips come from the same read (attach and release frames included)."""
+    sim.add_box((0.3, 0.3, TABLE_Z / 2), (0.0, 0.0, TABLE_Z / 2))
+    box = sim.add_box(BOX_HALF, (0.0, 0.0, TABLE_Z + BOX_HALF[2] + 0.0005), mass=BOX_MASS, friction=BOX_MU)
+    tracker = HandTracker(sim, lambda h: default_hand(h.side))
+    eng = GraspEngine(tracker, GraspConfig())
+    eng.register_object(box, ObjectProps(mass=BOX_MASS, friction=BOX_MU))
+    asked: list = []
+    read = eng._contact_points
+
+    def counted(**kw):
+        asked.append(kw["bodyA"])
+        return read(**kw)
+
+    eng._contact_points = counted
+    most = 0
+    for f in two_hand_frames():
+        tracker.step(f)
+        asked.clear()
+        eng.step(f)
+        most = max([most] + [asked.count(b) for b in set(asked)])
+        assert eng.contact_points("left") is eng.contact_points("left")  # asked again: the same read
+    kinds = [e.kind for e in eng.events]
+    assert "attach" in kinds and "release" in kinds and most == 1
