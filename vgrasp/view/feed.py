@@ -291,11 +291,11 @@ class ViewFeed:
                     self.kept.states.append((self.frame_no - 1, state))
         if events:
             new = session.event_dicts(events)
-            for d in new:
+            for i, d in enumerate(new, self.events_total):
                 d["t_view"] = round(d["t"] - self._t0, 4)
-                d["seq"] = self.events_total
-                self.events_total += 1
+                d["seq"] = i
             self.events.extend(new)
+            self.events_total += len(new)  # after the deque has them: a reader never sees a total it cannot get
             if self.kept is not None:
                 self.kept.events.extend((self.frame_no - 1, d) for d in new)
         if self.kept is not None:

@@ -153,7 +153,8 @@ class ViewServer:
                     await ws.send(json.dumps(feed.scene))
                 if feed.events_total > sent_events:
                     new, sent_events = feed.events_since(sent_events)
-                    await ws.send(json.dumps({"type": "events", "events": new}, default=str))
+                    if new:
+                        await ws.send(json.dumps({"type": "events", "events": new}, default=str))
                 if feed.state is not None and feed.state_version != sent_state:
                     sent_state = feed.state_version
                     await ws.send(json.dumps({**feed.state, "paused": feed.paused}))
