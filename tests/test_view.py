@@ -339,16 +339,16 @@ def _last_frame_no(port: int) -> int:
 def test_replay_linger_keeps_serving_the_end_state_then_exits():
     import time
 
-    proc = subprocess.Popen(_replay_cmd("--linger", "3"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(_replay_cmd("--linger", "5"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         port = int(re.fullmatch(r"view: http://127\.0\.0\.1:(\d+)/", proc.stderr.readline().strip()).group(1))
         line = proc.stderr.readline()
-        assert line.startswith(LINGERING) and "for 3 s" in line, line
+        assert line.startswith(LINGERING) and "for 5 s" in line, line
         t = time.monotonic()
         assert urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5).status == 200
         last = _last_frame_no(port)
         out, err = proc.communicate(timeout=60)
-        assert time.monotonic() - t >= 2.0
+        assert time.monotonic() - t >= 3.0
     finally:
         proc.kill()
     assert proc.returncode == 0, err
