@@ -82,6 +82,7 @@ CASES = [
     ("rules check", "out of range", ["rules", "check", f"{IN}/case.json", "--angle", "200"], "--angle"),
     ("rules check", "typo'd config key", ["rules", "check", f"{IN}/case.json", "--config", f"{IN}/typo.toml"],
      "bogus_key"),
+    ("rules check", "unknown preset", ["rules", "check", f"{IN}/case.json", "--config", "seed002"], "seed002"),
     ("shoot", "missing input", ["shoot", "nofile.toml"], "no such file"),
     ("shoot", "wrong type", ["shoot", "--shots", "ten"], "--shots"),
     ("shoot", "out of range", ["shoot", "--subjects", "0"], "--subjects"),

@@ -1,14 +1,39 @@
 """GraspConfig: defaults, TOML, validation, per-material overrides."""
 import pytest
 
-from vgrasp.config import GraspConfig, MaterialOverride, load_config
+from vgrasp.config import PRESETS, GraspConfig, MaterialOverride, load_config, preset
 
 
 def test_defaults_follow_the_spec():
     c = GraspConfig()
-    assert (c.angle_deg, c.pairing, c.finger_force, c.collinear_area) == (90.0, "all-pairs", 5.0, 1e-5)
+    # the pairing is the pad-truth study's choice (docs/tuning.md); the seed's literal all-pairs is
+    # the seed001 preset
+    assert (c.angle_deg, c.pairing, c.angle_mode, c.finger_force, c.collinear_area) == (
+        90.0, "opposition", "fixed", 5.0, 1e-5)
     assert c.beta >= c.alpha and c.pinch_beta >= c.pinch_alpha
     assert c.to_dict()["materials"] == {}
+
+
+def test_the_seed001_preset_is_the_seeds_literal_rule_2(tmp_path, monkeypatch):
+    s = preset("seed001")
+    assert (s.angle_deg, s.pairing, s.angle_mode) == (90.0, "all-pairs", "fixed")
+    assert s == GraspConfig(pairing="all-pairs") and load_config("seed001") == s
+    # every other field is the default's
+    assert {k: v for k, v in s.to_dict().items() if k != "pairing"} == {
+        k: v for k, v in GraspConfig().to_dict().items() if k != "pairing"}
+    with pytest.raises(ValueError, match="'seed002'.*seed001"):
+        preset("seed002")
+    # a file of the preset's name wins over the preset
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "seed001").write_text('pairing = "opposition"\nangle_deg = 100\n')
+    assert load_config("seed001") == GraspConfig(angle_deg=100.0)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_loads_and_differs_from_the_default(name):
+    cfg = preset(name)
+    assert cfg != GraspConfig()
+    assert set(PRESETS[name]) <= set(cfg.to_dict())
 
 
 @pytest.mark.parametrize(
@@ -99,16 +124,11 @@ def test_every_config_error_is_exit_2_and_one_line_naming_the_file_once(tmp_path
     assert not out.exists()
 
 
-def test_the_pad_truth_recommended_config_loads():
-    """experiments/rules/pad_truth_recommended.toml (docs/tuning.md) is a valid GraspConfig: θ 90°,
-    the opposition pairing, the rest the defaults."""
-    from pathlib import Path
-
-    from vgrasp.config import GraspConfig, load_config
-
-    cfg = load_config(Path(__file__).parent.parent / "experiments" / "rules" / "pad_truth_recommended.toml")
-    assert cfg.pairing == "opposition" and cfg.angle_deg == 90.0
-    assert cfg.friction == GraspConfig().friction and cfg.angle_mode == GraspConfig().angle_mode
+def test_the_pad_truth_preset_is_the_soft_finger_wrench_check():
+    """The pad-truth study's best-agreeing family (docs/tuning.md): the wrench LP with soft fingers."""
+    cfg = preset("pad-truth")
+    assert cfg.wrench and cfg.wrench_torsion_m == pytest.approx(0.002) and cfg.pairing == "opposition"
+    assert cfg.angle_deg == 60.0 and cfg.finger_force == GraspConfig().finger_force
 
 
 def test_the_gesture_device_agreement_config_loads():

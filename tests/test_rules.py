@@ -176,6 +176,27 @@ def test_wrench_check_bounds_normal_forces():
     assert r.passed and r.margin == pytest.approx(1.5, rel=1e-6)
 
 
+@pytest.mark.parametrize("offset_m, passes", [(0.015, True), (0.025, False)])
+def test_soft_finger_torsion_resists_the_torque_about_the_pinch_axis_by_hand(offset_m, passes):
+    # a pinch along x with the centre of mass e off the contact axis: the weight's torque about the
+    # axis is m·g·e; two soft fingers resist up to γ·(f₁ + f₂) about their normals (μ 1, so friction
+    # is not the limit): margin = 2·γ·f / (m·g·e), γ 2 mm, f 5 N, m 0.1 kg -> the critical e is 20.4 mm
+    m, f, gamma = 0.1, 5.0, 0.002
+    pts, nrm = [[-0.02, 0, 0], [0.02, 0, 0]], [-X, X]
+    w = (0.0, 0.0, -m * GRAVITY)
+    soft = wrench_check(pts, nrm, [f, f], 1.0, w, (0, offset_m, 0), torsion_m=gamma)
+    assert soft.margin == pytest.approx(2 * gamma * f / (m * GRAVITY * offset_m), rel=1e-6)
+    assert soft.passed is passes and soft.torsion_m == gamma
+    point = wrench_check(pts, nrm, [f, f], 1.0, w, (0, offset_m, 0))
+    assert not point.passed and point.margin == pytest.approx(0.0, abs=1e-9)
+    e = evaluate(fc(["thumb", "index"], pts, nrm, [f, f]), ObjectProps(m, friction=1.0, com=(0, offset_m, 0)),
+                 GraspConfig(wrench=True, wrench_torsion_m=gamma))
+    assert e.grasped is passes and e.to_dict()["wrench"]["torsion_m"] == gamma
+    assert any("soft fingers, torsion ≤ 2 mm" in r for r in e.reasons)
+    with pytest.raises(ValueError, match="torsion_m"):
+        wrench_check(pts, nrm, [f, f], 1.0, w, (0, 0, 0), torsion_m=-1.0)
+
+
 def test_object_props_validation():
     with pytest.raises(ValueError, match="-1"):
         ObjectProps(-1.0)

@@ -104,3 +104,21 @@ def test_missing_file_and_bad_flag_value(tmp_path, capsys):
     assert code == 2 and "no such file" in err
     code, _, err = run(capsys, write(tmp_path, PINCH), "--angle", "200")
     assert code == 2 and "200" in err
+
+
+def test_presets_by_name_seed001_refuses_side_by_side_fingers_the_default_accepts(tmp_path, capsys):
+    # thumb against index and middle side by side on the opposite face: every finger has a partner
+    # beyond 90° (the default's opposition pairing) but index and middle are 0° apart (seed001's all-pairs)
+    doc = {"name": "tripod", "object": {"mass": 0.1}, "contacts": [
+        {"finger": "thumb", "position": [-0.02, 0, 0], "normal": [-1, 0, 0]},
+        {"finger": "index", "position": [0.02, 0.01, 0], "normal": [1, 0, 0]},
+        {"finger": "middle", "position": [0.02, -0.01, 0], "normal": [1, 0, 0]}]}
+    case = write(tmp_path, doc)
+    verdict = {}
+    for cfg in (None, "seed001", "pad-truth"):
+        code, out, err = run(capsys, case, "--json", *(() if cfg is None else ("--config", cfg)))
+        assert code == 0 and err == "", err
+        (c,) = json.loads(out)["cases"]
+        verdict[cfg] = (c["grasped"], c["rule2"]["pairing"], c["wrench"] is not None)
+    assert verdict == {None: (True, "opposition", False), "seed001": (False, "all-pairs", False),
+                       "pad-truth": (True, "opposition", True)}

@@ -102,6 +102,8 @@ class GraspConfig(Config):
     wrench : also run the stricter wrench-space LP check (forces *and* torques) after the
         friction-cone rule; the grasp then needs both.
     wrench_cone_edges : edges of the linearised (inscribed) friction pyramid in the LP.
+    wrench_torsion_m : γ, m: soft-finger contacts in the LP — each contact may also resist a moment
+        about its normal of up to γ × its normal force (0 = point contacts).
 
     Disturbance model
     -----------------
@@ -129,8 +131,9 @@ class GraspConfig(Config):
     angle_deg: float = angle_deg(90.0)
     # "fixed": the seed's literal rule (a fixed θ); "friction" is the Coulomb-derived option.
     angle_mode: str = choice("fixed", ANGLE_MODES)
-    # all-pairs: the seed's literal Rule 2 (docs/rules.md); "opposition" is the relaxed variant.
-    pairing: str = choice("all-pairs", PAIRINGS)
+    # opposition: the pad-truth study's choice (docs/tuning.md); the seed's literal all-pairs is the
+    # seed001 preset.
+    pairing: str = choice("opposition", PAIRINGS)
     # μ = 0.5: judgement call, mid-range of dry finger-pad friction on plastics/wood (~0.3–0.8); tune per
     # material with the threshold sweep. docs/pybullet.md's squeeze test used 0.3.
     friction: float = number(0.5, ge=0)
@@ -142,6 +145,10 @@ class GraspConfig(Config):
     wrench: bool = flag(False)
     # 8 edges: a common choice for a linearised friction cone (inscribed pyramid loses ≤ 1 − cos(π/8) ≈ 7.6%).
     wrench_cone_edges: int = integer(8, ge=3, le=64)
+    # 0 m: point contacts, the friction-cone rule's own model. A fingertip pad's torsional friction is
+    # about μ × its contact radius (~0.5 × 5 mm); the pad-truth study's choice, 2 mm, is the pad-truth
+    # preset (docs/tuning.md, "Rule families against the pad truth").
+    wrench_torsion_m: float = number(0.0, ge=0, le=0.05, unit="m")
     # docs/rules.md: F_e defaults to gravity on the object plus m·a of the hand when known.
     gravity: bool = flag(True)
     hand_acceleration: bool = flag(True)
@@ -247,9 +254,34 @@ def config_from_dict(data: Mapping[str, Any]) -> GraspConfig:
     return GraspConfig.from_dict(data)
 
 
-def load_config(path: str | Path) -> GraspConfig:
-    """Read a :class:`GraspConfig` from a TOML file.
+#: Named configurations (``--config NAME`` wherever a GraspConfig file is taken; :func:`preset`): the
+#: field values that differ from :class:`GraspConfig`'s defaults.
+PRESETS: dict[str, Mapping[str, Any]] = {
+    # Seed 001 §4.1's literal Rule 2: *every* pair of contact normals strictly more than 90° apart, a
+    # fixed θ (docs/rules.md). The engine's default until the pad-truth study chose the opposition
+    # pairing (docs/tuning.md, "The default setting").
+    "seed001": {"pairing": "all-pairs", "angle_deg": 90.0, "angle_mode": "fixed"},
+    # The family that agrees best with the pad ground truth (docs/tuning.md, "Rule families against
+    # the pad truth"): the wrench LP with soft fingers of torsion 2 mm decides (force *and* torque,
+    # bounded by finger_force), Rule 2 only refuses pairs under 60°. An LP per judgement (~1–2 ms):
+    # for offline evaluation (`vgrasp grasps`, `rules check`), not the frame loop.
+    "pad-truth": {"pairing": "opposition", "angle_deg": 60.0, "wrench": True, "wrench_torsion_m": 0.002},
+}
 
+
+def preset(name: str) -> GraspConfig:
+    """The named configuration :data:`PRESETS` ``[name]`` (the defaults with its values)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown GraspConfig preset {name!r:.40} (presets: {', '.join(sorted(PRESETS))})")
+    return GraspConfig.from_dict(PRESETS[name])
+
+
+def load_config(path: str | Path) -> GraspConfig:
+    """Read a :class:`GraspConfig` from a TOML file, or a preset's name (:data:`PRESETS`).
+
+    A name of :data:`PRESETS` is the preset unless a file of that name exists (a path wins).
     Raises ``ValueError`` naming the file for unreadable TOML, unknown keys or invalid values.
     """
+    if isinstance(path, str) and path in PRESETS and not Path(path).exists():
+        return preset(path)
     return GraspConfig.from_toml(path)

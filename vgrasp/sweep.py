@@ -371,11 +371,13 @@ def _shipped_default(batch, recs: Sequence[dict], materials: np.ndarray, label: 
 
 
 def _default_index(grid: SettingsGrid, mu: float) -> int | None:
-    """The grid point nearest the engine's defaults (θ 90°, all-pairs, μ = the physical μ, 5 N)."""
+    """The grid point nearest the engine's defaults (``GraspConfig()``'s θ, pairing and finger force,
+    μ = the physical μ)."""
     if len(grid) == 0:
         return None
-    cost = (np.abs(grid.angle_deg - 90.0) / 10 + grid.opposition * 100 + np.abs(grid.friction - mu) * 10
-            + np.abs(grid.finger_force - 5.0))
+    cfg = GraspConfig()
+    cost = (np.abs(grid.angle_deg - cfg.angle_deg) / 10 + (grid.opposition != (cfg.pairing == "opposition")) * 100
+            + np.abs(grid.friction - mu) * 10 + np.abs(grid.finger_force - cfg.finger_force))
     return int(np.argmin(cost))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from ..config import PRESETS
 from . import policy
 from ._common import print_json
 
@@ -42,7 +43,7 @@ def register(sub) -> None:
                    help=f"object masses, kg in (0, {MASS_MAX_KG:g}]")
     p.add_argument("--squeeze", nargs="+", metavar="N", type=policy.number(0.0, SQUEEZE_MAX_N, open_min=True),
                    help=f"commanded force per pad, N in (0, {SQUEEZE_MAX_N:g}] (default 5, the rules' finger_force)")
-    policy.add_config(p, "the rules' GraspConfig (default: the engine's default configuration)")
+    policy.add_config(p, "the rules' GraspConfig (default: the engine's default configuration)", PRESETS)
     p.set_defaults(func=run)
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import PAIRINGS, PRESETS
 from ..errors import InputError
 from . import policy
 from ._common import print_json, progress
@@ -37,9 +38,9 @@ def register(subparsers) -> None:
     p.add_argument("--object-position", type=policy.number(), nargs=3, metavar=("X", "Y", "Z"), default=None,
                    help="where the object is in a recording's world, m (default 0 0 0.2)")
     p.add_argument("--every", type=policy.count(1), default=1, help="with a recording: use every N-th frame (default 1)")
-    policy.add_config(p, "a GraspConfig (flags override it)")
+    policy.add_config(p, "a GraspConfig (flags override it)", PRESETS)
     p.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help="Rule 2 threshold θ in degrees")
-    p.add_argument("--pairing", choices=("all-pairs", "opposition"), help="Rule 2 pairing")
+    p.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition)")
     p.add_argument("--friction", type=policy.number(0), metavar="MU",
                    help="rule friction μ (default: the material's rule override, else its μ)")
     p.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N",

@@ -28,7 +28,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Sequence
 
 from ..errors import InputError
 
@@ -161,8 +161,18 @@ def add_hand(p: argparse.ArgumentParser, default: str | None = None, what: str =
                    help=what or f"only this hand; a hand the recording does not have is an error ({d})")
 
 
-def add_config(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--config", metavar="TOML", type=input_file, help=f"{what} TOML file (unknown keys refused)")
+def add_config(p: argparse.ArgumentParser, what: str, presets: Sequence[str] = ()) -> None:
+    """``--config TOML``; with ``presets`` also one of those names (a file of that name wins)."""
+    if not presets:
+        p.add_argument("--config", metavar="TOML", type=input_file, help=f"{what} TOML file (unknown keys refused)")
+        return
+    names = tuple(presets)
+
+    def file_or_preset(text: str) -> str:
+        return text if text in names and not Path(text).exists() else input_file(text)
+
+    p.add_argument("--config", metavar="TOML|NAME", type=file_or_preset,
+                   help=f"{what} TOML file (unknown keys refused) or a preset name: {', '.join(names)}")
 
 
 def add_out_dir(p: argparse.ArgumentParser, default: str | None, what: str, *, resumable: bool = False) -> None:

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..config import PAIRINGS, GraspConfig, load_config
+from ..config import PAIRINGS, PRESETS, GraspConfig, load_config
 from ..contacts import ELEMENTS, Contact
 from ..errors import InputError
 from ..rules import ObjectProps, evaluate
@@ -38,9 +38,9 @@ def register(subparsers) -> None:
     )
     c.add_argument("file", metavar="FILE.json", type=policy.input_file, help="the case file")
     policy.add_json(c, '{"cases": [...]}')
-    policy.add_config(c, "a GraspConfig (flags override it)")
+    policy.add_config(c, "a GraspConfig (flags override it)", PRESETS)
     c.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help="Rule 2 threshold θ in degrees (default 90, strict >)")
-    c.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default all-pairs)")
+    c.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition; the seed's literal all-pairs is --config seed001)")
     c.add_argument("--friction", type=policy.number(0), metavar="MU", help="default friction coefficient μ (default 0.5)")
     c.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N", help="normal force per finger without a force (default 5)")
     c.add_argument("--collinear-area", type=policy.number(0), metavar="M2", help="Rule 1 collinearity area in m² (default 1e-5)")

@@ -82,7 +82,7 @@ def reasons(e) -> tuple[str, ...]:
         where = "the object's centre of mass" if w.com_given else "the mean contact position (no com given)"
         out.append(
             f"wrench check {'passed' if w.passed else 'failed'}: bounded forces in {w.cone_edges}-edge friction "
-            f"pyramids balance {w.margin:.3g}× the disturbance force and torque about {where}"
+            f"pyramids{_torsion(w.torsion_m)} balance {w.margin:.3g}× the disturbance force and torque about {where}"
         )
     if not e.rule1.passed:
         out.append("not judged: Rule 2 and anti-disturbance (Rule 1 failed)")
@@ -93,3 +93,7 @@ def reasons(e) -> tuple[str, ...]:
     if e.palm_contact:
         out.append("the palm touches the object (a separate element, not counted as a finger)")
     return tuple(out)
+
+
+def _torsion(gamma: float) -> str:
+    return f" (soft fingers, torsion ≤ {gamma * 1000:g} mm × normal force)" if gamma > 0 else ""

@@ -176,6 +176,7 @@ class WrenchResult:
     com: tuple[float, float, float] | None = None
     status: str | None = None
     com_given: bool = True  # False: the mean contact position stood in for the unknown centre of mass
+    torsion_m: float = 0.0  # γ of the soft-finger contacts (0 = point contacts)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -185,6 +186,7 @@ class WrenchResult:
             "com": None if self.com is None else list(self.com),
             "status": self.status,
             "com_given": self.com_given,
+            "torsion_m": self.torsion_m,
         }
 
 

@@ -203,6 +203,7 @@ def wrench_check(
     com,
     cone_edges: int = 8,
     disturbance_torque=None,
+    torsion_m: float = 0.0,
 ) -> WrenchResult:
     """Stricter wrench-space check: an LP over contact forces in linearised friction cones.
 
@@ -215,6 +216,9 @@ def wrench_check(
     cone_edges : E, edges of the inscribed friction pyramid per contact: ``n_in + μ (cos θ_e t1 +
         sin θ_e t2)``, θ_e = 2πe/E — conservative (the pyramid lies inside the cone)
     disturbance_torque : (3,) N·m about ``com``, default zero
+    torsion_m : γ ≥ 0, m: the soft-finger contact model — each contact may also exert a moment about
+        its normal of up to γ times its normal force (torsional friction; docs/rules.md, "The wrench
+        check"). 0 = point contacts with friction (the model of the friction-cone rule).
 
     Returns
     -------
@@ -232,7 +236,7 @@ def wrench_check(
     te = np.zeros(3) if disturbance_torque is None else np.asarray(disturbance_torque, dtype=float)
     j, e = len(p), int(cone_edges)
     if j == 0:
-        return WrenchResult(False, e, 0.0, tuple(c0.tolist()), "no contacts")
+        return WrenchResult(False, e, 0.0, tuple(c0.tolist()), "no contacts", torsion_m=float(torsion_m))
     arms = p - c0
     scale = max(float(np.linalg.norm(arms, axis=1).max()), 1e-6)
     th = 2 * np.pi * np.arange(e) / e
@@ -244,19 +248,36 @@ def wrench_check(
         cols.append(np.concatenate([g, tq], axis=1))  # (E, 6)
     G = np.concatenate(cols, axis=0).T  # (6, j*E)
     w = np.concatenate([fe, te / scale])
-    # variables: λ (j*E) ≥ 0, s ∈ [0, cap]; G λ + s w = 0; per finger Σ_e λ_ie ≤ f_i (g·n_in = 1)
-    a_eq = np.concatenate([G, w[:, None]], axis=1)
-    a_ub = np.zeros((j, j * e + 1))
+    gamma = float(torsion_m)
+    if not math.isfinite(gamma) or gamma < 0:
+        raise ValueError(f"torsion_m must be a finite number >= 0 m, got {torsion_m!r:.40}")
+    # variables: λ (j*E) ≥ 0, [soft fingers: μ⁺, μ⁻ (2j) ≥ 0 moments about each normal,] s ∈ [0, cap];
+    # G λ + (moments) + s w = 0; per finger Σ_e λ_ie ≤ f_i (g·n_in = 1, so Σ_e λ_ie is the normal
+    # force) and μ⁺_i + μ⁻_i ≤ γ Σ_e λ_ie
+    soft = 2 * j if gamma > 0 else 0
+    nv = j * e + soft + 1
+    a_eq = np.zeros((6, nv))
+    a_eq[:, : j * e] = G
+    a_eq[:, -1] = w
+    a_ub = np.zeros((j + (j if soft else 0), nv))
     for i in range(j):
         a_ub[i, i * e : (i + 1) * e] = 1.0
-    cost = np.zeros(j * e + 1)
+    b_ub = fmax
+    if soft:
+        for i in range(j):
+            a_eq[3:, j * e + 2 * i] = n_in[i] / scale
+            a_eq[3:, j * e + 2 * i + 1] = -n_in[i] / scale
+            a_ub[j + i, i * e : (i + 1) * e] = -gamma
+            a_ub[j + i, j * e + 2 * i : j * e + 2 * i + 2] = 1.0
+        b_ub = np.concatenate([fmax, np.zeros(j)])
+    cost = np.zeros(nv)
     cost[-1] = -1.0
-    bounds = [(0, None)] * (j * e) + [(0, WRENCH_MARGIN_CAP)]
-    res = linprog(cost, A_ub=a_ub, b_ub=fmax, A_eq=a_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
+    bounds = [(0, None)] * (nv - 1) + [(0, WRENCH_MARGIN_CAP)]
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
     if res.status != 0:
-        return WrenchResult(False, e, 0.0, tuple(c0.tolist()), f"LP: {res.message}")
+        return WrenchResult(False, e, 0.0, tuple(c0.tolist()), f"LP: {res.message}", torsion_m=gamma)
     s = float(res.x[-1])
-    return WrenchResult(balances(s), e, s, tuple(c0.tolist()), "optimal")
+    return WrenchResult(balances(s), e, s, tuple(c0.tolist()), "optimal", torsion_m=gamma)
 
 
 _DEFAULT_CONFIG = GraspConfig()
@@ -322,10 +343,10 @@ def evaluate(
     if cfg.wrench:
         if ad.passed:
             com = obj.com if obj.com is not None else tuple(np.mean(points, axis=0).tolist())
-            wr = wrench_check(points, normals, fs, mu, fe, com, cfg.wrench_cone_edges)
+            wr = wrench_check(points, normals, fs, mu, fe, com, cfg.wrench_cone_edges, torsion_m=cfg.wrench_torsion_m)
             if obj.com is None:
                 wr = replace(wr, com_given=False)
         else:
-            wr = WrenchResult(None, cfg.wrench_cone_edges)
+            wr = WrenchResult(None, cfg.wrench_cone_edges, torsion_m=cfg.wrench_torsion_m)
     grasped = bool(ad.passed) and (wr is None or bool(wr.passed))
     return Explain(grasped, r1.fingers, fc.palm is not None, r1, r2, ad, wr)

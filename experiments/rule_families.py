@@ -1,0 +1,126 @@
+"""Rule families judged against a sweep's physics ground truth, candidate by candidate.
+
+    python experiments/rule_families.py RUN_DIR [--loads gravity|protocol] [--json]
+
+RUN_DIR is a ``vgrasp sweep --out`` folder (its ``candidates.jsonl``: per candidate the geometry
+contacts and the physics outcome at every physics μ). Each family is a :class:`~vgrasp.config.GraspConfig`
+judged by the library's own :func:`~vgrasp.rules.evaluate` (the scalar path, so the wrench LP is
+included, which the sweep's vectorised grid cannot run), each candidate at the physics μ of its
+group, its object's centre of mass given. Prints precision, recall and F1 per physics-μ group
+(docs/tuning.md, "Rule families against the pad truth").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from vgrasp.config import GraspConfig, preset
+from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
+from vgrasp.objects import ObjectGeometry, resolve_object
+from vgrasp.objects.mesh import mass_properties
+from vgrasp.rules import ObjectProps, evaluate
+from vgrasp.units import GRAVITY
+from vgrasp.validate.physics_truth import TruthProtocol
+
+#: The families compared: the seed's literal rules, the shipped default, the friction-derived θ, and
+#: the wrench LP with point contacts and with soft fingers of torsion γ (2 and 5 mm ≈ μ × a
+#: fingertip's contact radius); "pad-truth" is the preset of that name (θ 60°, γ 2 mm).
+FAMILIES: dict[str, GraspConfig] = {
+    "seed001 (all-pairs 90°)": preset("seed001"),
+    "default (opposition 90°)": GraspConfig(),
+    "opposition, θ_crit(μ)": GraspConfig(angle_mode="friction"),
+    "opposition 90° + wrench (point)": GraspConfig(wrench=True),
+    "opposition 60° + wrench (point)": GraspConfig(angle_deg=60.0, wrench=True),
+    "pad-truth (60° + wrench, soft 2 mm)": preset("pad-truth"),
+    "opposition 60° + wrench (soft, 5 mm)": preset("pad-truth").override(wrench_torsion_m=0.005),
+    "opposition 90° + wrench (soft, 2 mm)": preset("pad-truth").override(angle_deg=90.0),
+}
+
+
+def protocol_loads(mass: float, protocol: TruthProtocol) -> list[tuple[float, float, float]]:
+    """The disturbances the ground truth applies (docs/physics_truth.md): gravity in the hold, then
+    gravity plus the inertial force ∓m·a of each shake's peak acceleration ±a along each axis."""
+    g = (0.0, 0.0, -mass * GRAVITY)
+    out = [g]
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            d = list(g)
+            d[axis] -= sign * mass * protocol.shake_accel
+            out.append((d[0], d[1], d[2]))
+    return out
+
+
+def _metrics(pred: list[bool], truth: list[bool]) -> dict:
+    tp = sum(p and t for p, t in zip(pred, truth))
+    fp = sum(p and not t for p, t in zip(pred, truth))
+    fn = sum(t and not p for p, t in zip(pred, truth))
+    precision = tp / (tp + fp) if tp + fp else 0.0
+    recall = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    return {"f1": f1, "precision": precision, "recall": recall, "accepted": tp + fp, "stable": tp + fn,
+            "candidates": len(pred)}
+
+
+def families(run_dir: Path, loads: str = "gravity") -> dict:
+    """Every family on every candidate of ``run_dir``; ``loads`` = ``"gravity"`` (the rules' default
+    disturbance, m·g) or ``"protocol"`` (a grasp must resist every load of :func:`protocol_loads`)."""
+    recs = [json.loads(line) for line in (run_dir / "candidates.jsonl").open()]
+    recs = [r for r in recs if r.get("contacts") and r.get("truth")]
+    coms = {}
+    for name in sorted({r["object"] for r in recs}):
+        spec = resolve_object(name)
+        coms[name] = tuple(mass_properties(ObjectGeometry.from_spec(spec).mesh, spec.material.density).com.tolist())
+    labels = sorted({k for r in recs for k in r["truth"]}, key=lambda k: (k != "material", k))
+    protocol = TruthProtocol()
+    out: dict = {"run": str(run_dir), "candidates": len(recs), "loads": loads, "families": {}}
+    for fam, cfg in FAMILIES.items():
+        t0 = time.perf_counter()
+        groups = {}
+        for label in labels:
+            pred, truth = [], []
+            for r in recs:
+                t = r["truth"][label]
+                fc = finger_contacts_from_dict(r["contacts"])
+                obj = ObjectProps(r["mass"], friction=t["friction"], material=r["material"], com=coms[r["object"]])
+                if loads == "protocol":
+                    ok = all(evaluate(fc, obj, cfg, disturbance=d).grasped for d in protocol_loads(r["mass"], protocol))
+                else:
+                    ok = evaluate(fc, obj, cfg).grasped
+                pred.append(bool(ok))
+                truth.append(bool(t["stable"]))
+            groups["all" if label == "material" else f"all@{float(label):g}"] = _metrics(pred, truth)
+        out["families"][fam] = {"config": {k: v for k, v in cfg.to_dict().items() if k != "materials"},
+                                "groups": groups, "seconds": time.perf_counter() - t0}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", type=Path, help="a `vgrasp sweep --out` folder (its candidates.jsonl)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--loads", choices=("gravity", "protocol"), default="gravity",
+                    help="the disturbance judged: m·g (the rules' default) or every load the ground truth applies")
+    a = ap.parse_args(argv)
+    if not (a.run_dir / "candidates.jsonl").is_file():
+        print(f"rule_families: {a.run_dir}: no candidates.jsonl (run `vgrasp sweep CONFIG --out DIR` first)",
+              file=sys.stderr)
+        return 2
+    res = families(a.run_dir, a.loads)
+    if a.json:
+        print(json.dumps(res, indent=1))
+        return 0
+    groups = list(next(iter(res["families"].values()))["groups"])
+    print(f"{res['candidates']} candidates of {res['run']}, loads: {res['loads']}; "
+          "F1 (precision / recall) per physics-μ group")
+    print(f"{'family':40s} " + " ".join(f"{g:>18s}" for g in groups))
+    for fam, v in res["families"].items():
+        cells = [f"{m['f1']:.2f} ({m['precision']:.2f}/{m['recall']:.2f})" for m in v["groups"].values()]
+        print(f"{fam:40s} " + " ".join(f"{c:>18s}" for c in cells))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
