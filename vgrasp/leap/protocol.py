@@ -75,6 +75,7 @@ def vec3(value, what: str) -> list:
 
 #: The types a JSON number decodes to (``bool`` is not one of them, though it is an ``int``).
 _NUMBER_TYPES = frozenset((float, int))
+_IS_THREE = (3).__eq__
 
 
 def triples(rows: list, names) -> list:
@@ -86,9 +87,10 @@ def triples(rows: list, names) -> list:
     names the first row that is wrong (``names``) or returns the row converted.
     """
     try:
-        if (all(len(r) == 3 for r in rows) and _NUMBER_TYPES.issuperset(map(type, chain.from_iterable(rows)))
-                and math.isfinite(sum(chain.from_iterable(rows)))):
-            return rows
+        if all(map(_IS_THREE, map(len, rows))):
+            flat = list(chain.from_iterable(rows))
+            if _NUMBER_TYPES.issuperset(map(type, flat)) and math.isfinite(sum(flat)):
+                return rows
     except (TypeError, OverflowError):  # a row without a length, an integer beyond float range
         pass
     return [vec3(r, n) for r, n in zip(rows, names)]
