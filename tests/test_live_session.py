@@ -66,6 +66,10 @@ def test_live_session_grasps_loses_no_frame_and_its_record_replays_to_the_same_e
     assert "attach" in kinds and "release" in kinds
     lat = r["latency_ms"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    # per frame the thread's CPU time is at most the wall time, so every quantile too (the kernel's CPU-time
+    # accounting can run a few tens of µs ahead of the wall clock: measured up to 42 µs)
+    cpu = r["cpu_ms"]
+    assert all(0 < cpu[k] <= lat[k] + 0.05 for k in ("p50", "p99", "max")), (cpu, lat)
     again = replay(rec, scene="grab_demo").report
     assert again["frames"]["valid"] == r["frames"] + r["filtered"]
     assert again["events"] == r["events"]

@@ -361,10 +361,11 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
     Returns
     -------
     dict
-        ``{"frames", "seconds", "reconnects", "record", "latency_ms": {"p50", "p99", "max"}, "calibration",
+        ``{"frames", "seconds", "reconnects", "record", "latency_ms": {"p50", "p99", "max"}, "cpu_ms", "calibration",
         "events", "scene", "objects", "url", "read", "dropped", "dropped_hands", "warmup_frames", "filtered", "t_first_frame"}``: ``frames`` =
         frames the session stepped, ``latency_ms`` = per frame, from the frame read off the socket to physics and
-        engine done; ``dropped`` = frames the validator refused (by reason), ``filtered`` = frames the velocity
+        engine done; ``cpu_ms`` = the same span in the session thread's CPU time (``latency_ms`` above it is time the
+        thread waited: for a core, or for the interpreter lock); ``dropped`` = frames the validator refused (by reason), ``filtered`` = frames the velocity
         filter removed, ``dropped_hands`` = hands the validator or the filter removed from frames that went on.
 
     Raises
@@ -398,6 +399,7 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
                 HAND_MODELS_KEY: {s: m.to_dict() for s, m in models.items()}, "calibration": calibration})
         flt = FrameFilter(filter_config or FilterConfig())
         latencies = Quantiles()  # ms
+        cpu = Quantiles()  # ms, the same span in this thread's CPU time
         filtered = 0
         t_first = None
         used = {s: HandModel.from_dict(m.to_dict()) for s, m in models.items()}  # as a replay of the record reads them
@@ -410,7 +412,7 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
                 for fr in itertools.chain(pending, frames):
                     if fr is None:
                         continue
-                    t_read = time.perf_counter()
+                    t_read, c_read = time.perf_counter(), time.thread_time()
                     if t_first is None:
                         t_first = fr.timestamp
                         notice("started", {"t_first_frame": t_first})
@@ -419,7 +421,9 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
                     f = flt.apply(parse_record(frame_record(fr))[0] if writer is not None else fr)
                     if f is not None:
                         events = session.step(f)
-                        latencies.add((time.perf_counter() - t_read) * 1000.0)
+                        t_done, c_done = time.perf_counter(), time.thread_time()
+                        latencies.add((t_done - t_read) * 1000.0)
+                        cpu.add((c_done - c_read) * 1000.0)
                         if on_event is not None:
                             for d in session.event_dicts(events):
                                 on_event(d)
@@ -434,6 +438,7 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
             report = {
                 "frames": session.frames, "seconds": round(wall, 4), "reconnects": live.reconnects,
                 "record": None if record is None else str(record), "latency_ms": latencies.summary(LATENCY_QUANTILES),
+                "cpu_ms": cpu.summary(LATENCY_QUANTILES),
                 "calibration": calibration, "events": session.event_dicts(), "url": url,
                 "scene": None if scene is None else scene.name, "objects": session.objects_report(),
                 "read": live.stream.read, "dropped": ordered_counts(live.stream.dropped),

@@ -4,7 +4,8 @@ The shared grab recording is streamed by ReplayServer (looping) at 110 Hz from a
 Leap service is (``--in-process``: in this process's threads instead, as this script first measured); the
 live session (grab_demo scene, 110 warm-up frames) runs for SECONDS, alternately without the view and with
 the view served and headless Debian chromium (Playwright, SwiftShader WebGL) showing it, RUNS times each.
-Prints per run the session's latency_ms (frame read -> physics + engine + view publish done), the frames
+Prints per run the session's latency_ms (frame read -> physics + engine + view publish done) and cpu_ms (the same
+span in the session thread's CPU time: the rest is waiting for a core or the interpreter lock), the frames
 accounting, the pose messages per second the page received and the load average; then the p99 ranges.
 
     PYTHONPATH=$PWD python experiments/view/live_latency.py [SECONDS] [RUNS] [--in-process]
@@ -64,7 +65,7 @@ class Service:
 
 
 def _keys(r: dict) -> dict:
-    return {"latency_ms": r["latency_ms"], "frames": r["frames"], "read": r["read"], "dropped": r["dropped"],
+    return {"latency_ms": r["latency_ms"], "cpu_ms": r["cpu_ms"], "frames": r["frames"], "read": r["read"], "dropped": r["dropped"],
             "warmup_frames": r["warmup_frames"], "filtered": r["filtered"]}
 
 
@@ -109,6 +110,7 @@ def main(seconds: float = 10.0, runs: int = 3, in_process: bool = False) -> dict
         browser.close()
     return {key: {"p99_ms": [min(r["latency_ms"]["p99"] for r in rs), max(r["latency_ms"]["p99"] for r in rs)],
                   "p50_ms": [min(r["latency_ms"]["p50"] for r in rs), max(r["latency_ms"]["p50"] for r in rs)],
+                  "cpu_p99_ms": [min(r["cpu_ms"]["p99"] for r in rs), max(r["cpu_ms"]["p99"] for r in rs)],
                   "load": [min(r["load"] for r in rs), max(r["load"] for r in rs)]} for key, rs in got.items()}
 
 
