@@ -285,7 +285,7 @@ def test_the_feed_keeps_only_the_latest_events_for_a_page(monkeypatch, kept):
     assert [e["seq"] for e in sent] == list(range(n - kept, n))
 
 
-def test_a_late_page_shows_the_latest_events_only(browser, monkeypatch):
+def test_a_late_page_shows_the_latest_events_only_and_an_idle_page_draws_nothing(browser, monkeypatch):
     monkeypatch.setattr(feed_module, "VIEW_EVENTS", 3)
     feed = ViewFeed()
     events = replay(recording("grab.json.lz"), hand="right", scene="grab_demo", view=feed).report["events"]
@@ -295,8 +295,20 @@ def test_a_late_page_shows_the_latest_events_only(browser, monkeypatch):
         _wait_scene(page)
         page.wait_for_function("document.querySelectorAll('#log .event').length === 3", timeout=10000)
         shown = page.evaluate("[...document.querySelectorAll('#log .event')].map((e) => e.className)")
+        # the run has ended: nothing changes, so the canvas is not redrawn; an orbit drag redraws it
+        page.wait_for_timeout(300)
+        r0 = page.evaluate("window.vgrasp.rendered")
+        page.wait_for_timeout(500)
+        idle = page.evaluate("window.vgrasp.rendered") - r0
+        page.mouse.move(480, 320)
+        page.mouse.down()
+        page.mouse.move(540, 340, steps=5)
+        page.mouse.up()
+        page.wait_for_timeout(200)
+        orbit = page.evaluate("window.vgrasp.rendered") - r0 - idle
         page.close()
     assert shown == [f"event {e['event']}" for e in events[-3:]]
+    assert idle == 0 and orbit > 0, (idle, orbit)
 
 
 def test_cli_prints_the_view_url_first_on_stderr(tmp_path):

@@ -37,7 +37,13 @@ camera.position.set(0.0, 1.25, 0.15);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.target.set(0.03, 1.02, -0.37);
 controls.update();
+// the canvas is drawn only when something in it changed (a frame, the scene, the camera, the window) or in
+// VR (the headset moves): a paused, finished or lingering session costs the browser nothing per display frame
+let dirty = true;
+controls.addEventListener('change', () => { dirty = true; });
+
 window.addEventListener('resize', () => {
+  dirty = true;
   camera.aspect = window.innerWidth / window.innerHeight;
   camera.updateProjectionMatrix();
   renderer.setSize(window.innerWidth, window.innerHeight);
@@ -75,6 +81,7 @@ function geometry(sh) {
 let maxEvents = Infinity;  // lines the event log keeps (the scene message's max_events: the feed's VIEW_EVENTS)
 
 function loadScene(msg) {
+  dirty = true;
   world.clear();
   if (msg.max_events) maxEvents = msg.max_events;
   nodeDocs = msg.nodes;
@@ -270,8 +277,10 @@ renderer.xr.addEventListener('sessionstart', () => { stats.xrFramesAtStart = sta
 
 renderer.setAnimationLoop(() => {
   if (stats.tick) stats.tick();
-  if (pending) { applyFrame(pending); pending = null; }
+  if (pending) { applyFrame(pending); pending = null; dirty = true; }
   controls.update();
+  if (!dirty && !renderer.xr.isPresenting) return;
+  dirty = false;
   renderer.render(scene, camera);
   stats.rendered = (stats.rendered || 0) + 1;
 });
