@@ -267,9 +267,13 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
     x0 = np.concatenate([x0_q, [s_mid, s_mid, 0.0, 0.0, float(roll)]])
     lo = np.concatenate([lo_q, [PAD_S_RANGE[0]] * 2, [-PAD_ROLL_RAD] * 2, [-1e3]])
     hi = np.concatenate([hi_q, [PAD_S_RANGE[1]] * 2, [PAD_ROLL_RAD] * 2, [1e3]])
-    # proximal and middle capsules keep CLEARANCE_M off; the distal one touches at its pad (and may
-    # dip DISTAL_SLACK_M into a curved surface beyond it)
-    radii = batch.radius[:, None] + np.array([CLEARANCE_M, CLEARANCE_M, -DISTAL_SLACK_M])[None, :]  # (2, 3)
+    # the proximal capsule keeps CLEARANCE_M off; the middle one too at its proximal end, tapering to
+    # none at the joint it shares with the distal bone (that joint is one radius off a flat face the
+    # pad lies on: a constant clearance there cannot be met); the distal one touches at its pad (and
+    # may dip DISTAL_SLACK_M into a curved surface beyond it)
+    margin = np.stack([np.full(BONE_SAMPLES, CLEARANCE_M), CLEARANCE_M * (1.0 - _T),
+                       np.full(BONE_SAMPLES, -DISTAL_SLACK_M)])  # (3 bones, T)
+    radii = batch.radius[:, None, None] + margin[None]  # (2, 3, T)
     hc = np.asarray(model.palm_box_center)
 
     def residuals(x: np.ndarray, reuse: bool = False) -> np.ndarray:  # (N, 13) -> (N, 14)
@@ -289,7 +293,7 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
             allp = np.concatenate([pts.reshape(n, -1, 3), box], axis=1)
             sd = sdf(allp, sdf.neighbours(allp[:1]) if reuse else None)
             nb = pts.shape[1] * pts.shape[2] * pts.shape[3]
-            depth = radii[None, :, :, None] - sd[:, :nb].reshape(pts.shape[:-1])
+            depth = radii[None] - sd[:, :nb].reshape(pts.shape[:-1])
             cols.append(np.maximum(0.0, depth.max(axis=3)).reshape(n, 6) / PAD_POSITION_SCALE_M)
             cols.append((np.maximum(0.0, CLEARANCE_M - sd[:, nb:]).max(axis=1) / PAD_POSITION_SCALE_M)[:, None])
         return np.concatenate(cols, axis=1)
