@@ -44,7 +44,7 @@ from ..hand.model import HandModel
 from ..objects.geometry import ObjectGeometry
 from ..units import quat_to_mat
 from .fcl_contacts import CONTACT_TOLERANCE_M, HandMeshContacts
-from .placement import SurfaceSDF, place_pads
+from .placement import SurfaceSDF, place_pads, rest_fingers
 
 #: Fraction of the upper flexion limits a long finger reaches at t = 1 (a loose fist). Judgement call:
 #: short of the limit so that the closing path stays inside the model's anatomical range.
@@ -62,6 +62,10 @@ THUMB_GRID = 9
 #: Closures tried, in order, for a finger that does not take part in the grasp: curled into the
 #: palm, straight, half-way. The first at which it stays clear of the object is kept.
 PARK_CLOSURES = (1.0, 0.0, 0.5)
+#: The poses (closures) the placement solve keeps the other fingers clear of the object in, one
+#: of them per finger (:func:`~vgrasp.geometry.placement.place_pads`'s ``rest``): open (they close
+#: onto the object from there, or park straight) and curled (parked in the palm).
+REST_CLOSURES = (0.0, 1.0)
 #: The finger pad: this fraction along the distal bone (from its joint), on its palmar surface.
 PAD_FRACTION = 0.6
 #: Synergy step used to find the direction a pad moves when the finger closes.
@@ -75,6 +79,9 @@ GRASP_TYPES: tuple = ((0, 1), (0, 1, 2), (0, 1, 2, 3), (1,), (1, 2, 3, 4), None)
 #: Surface samples of the placement solve's approximate signed distance (:class:`SurfaceSDF`): ~3 mm
 #: apart on a 10 cm object.
 SDF_SAMPLES = 3000
+#: A normal ray (:func:`normal_ray_pairs`) starts this far inside the surface (m): past round-off,
+#: well inside the thinnest shipped wall (5 mm).
+RAY_START_M = 1e-5
 CANDIDATE_FORMAT = "vgrasp-candidates"
 SOURCES = ("antipodal", "approach", "recording", "file", "placed")
 #: Placed grasps (pads put on an antipodal pair by inverse kinematics, :mod:`.placement`): the long
@@ -82,6 +89,12 @@ SOURCES = ("antipodal", "approach", "recording", "file", "placed")
 #: synergy (pinch, thumb–middle pinch, tripod, thumb + three, all five). Judgement call: the
 #: precision and multi-finger grasps people use on objects of this size.
 PLACED_TYPES: tuple = ((1, ()), (2, ()), (1, (2,)), (1, (2, 3)), (1, (2, 3, 4)))
+
+#: Widest antipodal pair (m) the placement solve puts the thumb's and each long finger's pads on,
+#: facing each other: measured on the default hand without an object (``place_pads`` on two points
+#: with opposite normals, six palm rolls): thumb–index solved up to 8.5 cm (5 of 6 at 8.75 cm),
+#: thumb–middle up to 8.0 cm (none at 8.25 cm). Wider pairs only waste solves.
+PLACED_REACH_M = {1: 0.085, 2: 0.080}
 
 
 @dataclass(frozen=True)
@@ -417,14 +430,46 @@ def sample_surface(geometry: ObjectGeometry, n: int, rng: np.random.Generator) -
     return pts, geometry.face_normals[idx]
 
 
-def flat_points(points: np.ndarray, normals: np.ndarray, radius: float, angle_deg: float) -> np.ndarray:
+def flat_points(points: np.ndarray, normals: np.ndarray, radius: float, angle_deg: float,
+                query: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(n,) bool: sampled points whose neighbours within ``radius`` all have normals within
     ``angle_deg`` of their own — points on a face, not on an edge or a corner (where a fingertip
-    would slip off)."""
-    d = np.linalg.norm(points[None, :, :] - points[:, None, :], axis=2)
-    cosang = normals @ normals.T
-    bad = (d < radius) & (cosang < math.cos(math.radians(angle_deg)))
+    would slip off). A neighbour whose normal is within ``angle_deg`` of *opposite* is the far side
+    of a wall thinner than ``radius`` (a tray's floor, a board, a mug's wall), not an edge, and does
+    not count. ``query``: (points, normals) judged against the samples instead of the samples
+    themselves."""
+    qp, qn = (points, normals) if query is None else query
+    d = np.linalg.norm(points[None, :, :] - qp[:, None, :], axis=2)
+    cosang = qn @ normals.T
+    c = math.cos(math.radians(angle_deg))
+    bad = (d < radius) & (cosang < c) & (cosang > -c)
     return ~bad.any(axis=1)
+
+
+def normal_ray_pairs(geometry: ObjectGeometry, points: np.ndarray, normals: np.ndarray, usable: np.ndarray,
+                     angle_deg: float, max_width: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The point each ``usable`` sample's inward normal leaves the object at, where that point is
+    antipodal to it (its normal within ``angle_deg`` of opposite) and closer than ``max_width``.
+
+    Sampled pairs (:func:`antipodal_pairs`) need a sample within the cone of the first one's
+    inward normal: across a wall thinner than the sample spacing (a 5 mm tray floor, a 12 mm
+    board) there is almost never one. Returns (k,) indices into ``points``, the exit points (k, 3)
+    and their outward normals (k, 3).
+    """
+    idx = np.nonzero(usable)[0]
+    if len(idx) == 0:
+        return np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3))
+    # start just inside the surface so the ray does not hit its own face
+    origins = points[idx] - normals[idx] * RAY_START_M
+    loc, ray, tri = geometry.mesh.ray.intersects_location(origins, -normals[idx], multiple_hits=False)
+    if len(ray) == 0:
+        return np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3))
+    hit_n = geometry.face_normals[tri]
+    src = idx[ray]
+    width = np.linalg.norm(loc - points[src], axis=1)
+    ok = (np.einsum("kj,kj->k", hit_n, normals[src]) <= -math.cos(math.radians(angle_deg))) \
+        & (width <= max_width) & (width > RAY_START_M)
+    return src[ok], loc[ok], hit_n[ok]
 
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, angle_deg: float, max_width: float,
@@ -467,14 +512,33 @@ class CandidateGenerator:
         self.surface_points, self.surface_normals = sample_surface(geometry, self.config.surface_samples, rng)
         self.flat = flat_points(self.surface_points, self.surface_normals, self.config.edge_clearance_m,
                                 self.config.flat_angle_deg)
-        self.pairs = antipodal_pairs(self.surface_points, self.surface_normals, self.config.antipodal_angle_deg,
-                                     self.config.max_width_m, self.flat)
+        pairs = antipodal_pairs(self.surface_points, self.surface_normals, self.config.antipodal_angle_deg,
+                                self.config.max_width_m, self.flat)
+        # and each face point with the point its inward normal leaves the object at (appended to the
+        # samples), when that one is on a face too: the pairs across thin walls
+        src, hit_p, hit_n = normal_ray_pairs(geometry, self.surface_points, self.surface_normals, self.flat,
+                                             self.config.antipodal_angle_deg, self.config.max_width_m)
+        keep = flat_points(self.surface_points, self.surface_normals, self.config.edge_clearance_m,
+                           self.config.flat_angle_deg, query=(hit_p, hit_n))
+        n0 = len(self.surface_points)
+        self.surface_points = np.concatenate([self.surface_points, hit_p[keep]])
+        self.surface_normals = np.concatenate([self.surface_normals, hit_n[keep]])
+        self.flat = np.concatenate([self.flat, np.ones(int(keep.sum()), bool)])
+        ray_pairs = np.stack([src[keep], n0 + np.arange(int(keep.sum()))], axis=1)
+        self.pairs = np.concatenate([pairs, ray_pairs.reshape(-1, 2)]).astype(int)
         # the placement solve's approximate signed distance, from its own denser samples
         sdf_rng = np.random.default_rng(object_seed(self.seed, geometry.name, -2 & 0xFFFFFFFF))
         self.sdf = SurfaceSDF(*sample_surface(geometry, SDF_SAMPLES, sdf_rng))
         lo, hi = geometry.bounds
         self.centre = (lo + hi) / 2
         self.radius = float(np.linalg.norm(hi - lo) / 2)
+
+    @cached_property
+    def placed_pairs(self) -> np.ndarray:
+        """The antipodal pairs placement draws from: those within the thumb–index reach
+        (:data:`PLACED_REACH_M`)."""
+        w = np.linalg.norm(self.surface_points[self.pairs[:, 1]] - self.surface_points[self.pairs[:, 0]], axis=1)
+        return self.pairs[w <= max(PLACED_REACH_M.values())]
 
     # -- one candidate ------------------------------------------------------------------------------
     def candidate(self, index: int) -> GraspCandidate | None:
@@ -510,16 +574,23 @@ class CandidateGenerator:
         """One attempt at a placed grasp (see :data:`PLACED_TYPES`): the thumb's and a long finger's
         pads solved onto an antipodal pair, further fingers closed onto the object, the rest parked;
         kept only when no link is deeper than 1 mm and both pads are within 1 mm of the surface."""
-        i, j = self.pairs[int(rng.integers(len(self.pairs)))]
+        pairs = self.placed_pairs
+        if len(pairs) == 0:
+            return None
+        i, j = pairs[int(rng.integers(len(pairs)))]
         if rng.random() < 0.5:  # the thumb on either point
             i, j = j, i
         partner, extra = PLACED_TYPES[int(rng.integers(len(PLACED_TYPES)))]
         p_t, p_f = self.surface_points[i], self.surface_points[j]
         n_t, n_f = self.surface_normals[i], self.surface_normals[j]
         width = float(np.linalg.norm(p_f - p_t))
+        if width > PLACED_REACH_M[partner]:
+            partner = 1  # beyond the middle finger's reach: the index takes it
         q_start = self.synergy.angles(self.synergy.pinch_frame(width)[2])
+        others = rest_fingers((0, partner))
+        rest = np.stack([self.model.fk(self.synergy.angles(tc))[others] for tc in REST_CLOSURES])
         sol = place_pads(self.model, (0, partner), np.stack([p_t, p_f]), np.stack([n_t, n_f]),
-                         rng.uniform(0, 2 * math.pi), q_start[[0, partner]], self.sdf)
+                         rng.uniform(0, 2 * math.pi), q_start[[0, partner]], self.sdf, rest)
         if not sol.solved:
             return None
         pos, rot = sol.palm_position, sol.palm2world
@@ -539,12 +610,17 @@ class CandidateGenerator:
                     continue
                 q[f] = qf
                 t[f] = tc[f]
-        t_park = np.zeros(5)
-        if not self._park(t_park, active, pos, rot):
-            return None
         for f in np.nonzero(~active)[0].tolist():
-            q[f] = self.synergy.q_open[f] + t_park[f] * self.synergy.delta[f]
-            t[f] = t_park[f]
+            tf = self._park_closure(f, pos, rot)
+            if tf is None:
+                # no clear parking pose (a finger beside the pinch on a large object): it rests on
+                # the object instead, closed along its synergy until it touches
+                tf = float(self.close(pos, rot, np.arange(5) == f)[f])
+                if tf == 0.0 and self.contacts.finger_distance(
+                        f, self.synergy.q_open[f], pos, rot) < 0:
+                    return None  # in the object already when open
+            q[f] = self.synergy.q_open[f] + tf * self.synergy.delta[f]
+            t[f] = tf
         if not self.acceptable(q, pos, rot, (0, partner)):
             return None
         pads = np.full((5, 2), np.nan)
@@ -578,15 +654,20 @@ class CandidateGenerator:
     def _park(self, t: np.ndarray, active: np.ndarray, pos, rot) -> bool:
         """Put each finger that does not close where it stays clear of the object
         (:data:`PARK_CLOSURES` in order); False when one cannot be."""
-        syn = self.synergy
         for f in np.nonzero(~active)[0].tolist():
-            for tc in PARK_CLOSURES:
-                if not self.contacts.finger_touching(f, syn.q_open[f] + tc * syn.delta[f], pos, rot):
-                    t[f] = tc
-                    break
-            else:
+            tc = self._park_closure(f, pos, rot)
+            if tc is None:
                 return False
+            t[f] = tc
         return True
+
+    def _park_closure(self, f: int, pos, rot) -> float | None:
+        """The first of :data:`PARK_CLOSURES` at which finger ``f`` stays clear of the object."""
+        syn = self.synergy
+        for tc in PARK_CLOSURES:
+            if not self.contacts.finger_touching(f, syn.q_open[f] + tc * syn.delta[f], pos, rot):
+                return tc
+        return None
 
     def _active(self, rng) -> np.ndarray:
         """Which fingers close: all of them (``all_fingers_fraction``), else a random grasp type."""

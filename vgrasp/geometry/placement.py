@@ -233,12 +233,20 @@ SDF_NEIGHBOURS = 4
 #: axis (its surface points on a 3 × 3 × 3 grid).
 BONE_SAMPLES = 5
 _T = np.linspace(0.0, 1.0, BONE_SAMPLES)
+#: Points per bone at which the other fingers' clearance is measured (``rest`` of :func:`place_pads`).
+_T_REST = np.linspace(0.0, 1.0, 3)
 _BOX = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)],
                 dtype=float)
 
 
+def rest_fingers(fingers) -> list[int]:
+    """The fingers other than ``fingers``, in order: the rows of :func:`place_pads`'s ``rest``."""
+    return [f for f in range(5) if f not in tuple(fingers)]
+
+
 def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, normals: np.ndarray,
-               roll: float, q0: np.ndarray, sdf: SurfaceSDF | None = None) -> Placement:
+               roll: float, q0: np.ndarray, sdf: SurfaceSDF | None = None,
+               rest: np.ndarray | None = None) -> Placement:
     """Solve the joint angles of ``fingers`` (two finger codes: the thumb and its partner) and the
     palm pose so that each one's pad touches its target point (``targets`` (2, 3), outward
     ``normals`` (2, 3), object frame).
@@ -250,7 +258,10 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
     it. ``sdf``: the object's approximate signed distance; the palm box and both fingers' capsules
     are pushed off the object with it (one residual per bone and one for the palm, the deepest
     intrusion in mm with :data:`CLEARANCE_M` to spare) — a soft stand-in for the exact fcl check
-    done afterwards.
+    done afterwards. ``rest`` (P, F, 4, 3): joint points (palm frame) of the F other fingers in P
+    alternative poses (e.g. open and curled); each of them is pushed off the object in whichever
+    of its poses intrudes least (one residual per finger), so the hand has somewhere to put it —
+    without it a finger beside the pinch on a large face is inside the object in every pose.
     """
     from scipy.optimize import least_squares
 
@@ -275,6 +286,12 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
                        np.full(BONE_SAMPLES, -DISTAL_SLACK_M)])  # (3 bones, T)
     radii = batch.radius[:, None, None] + margin[None]  # (2, 3, T)
     hc = np.asarray(model.palm_box_center)
+    if rest is not None:
+        rest = np.asarray(rest, dtype=float)
+        ra, rb = rest[:, :, :3], rest[:, :, 1:]
+        rest_pts = (ra[..., None, :] + _T_REST[:, None] * (rb - ra)[..., None, :]).reshape(-1, 3)
+        rest_shape = rest.shape[:2] + (3 * len(_T_REST),)  # (P, F, bones × samples)
+        rest_r = np.array([model.fingers[f].radius for f in rest_fingers(fingers)])[:rest.shape[1]] + CLEARANCE_M
 
     def residuals(x: np.ndarray, reuse: bool = False) -> np.ndarray:  # (N, 13) -> (N, 14)
         """Residual rows of parameter rows ``x``; ``reuse``: the SDF samples of row 0 serve all rows."""
@@ -290,12 +307,19 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
             a, b = jw[:, :, :3], jw[:, :, 1:]
             pts = a[..., None, :] + _T[:, None] * (b - a)[..., None, :]  # (N, 2, 3 bones, T, 3)
             box = np.einsum("nij,pj->npi", rot, _BOX * model.palm_half_extents + hc) + pos[:, None]
-            allp = np.concatenate([pts.reshape(n, -1, 3), box], axis=1)
+            parts = [pts.reshape(n, -1, 3), box]
+            if rest is not None:
+                parts.append(np.einsum("nij,pj->npi", rot, rest_pts) + pos[:, None])
+            allp = np.concatenate(parts, axis=1)
             sd = sdf(allp, sdf.neighbours(allp[:1]) if reuse else None)
             nb = pts.shape[1] * pts.shape[2] * pts.shape[3]
             depth = radii[None] - sd[:, :nb].reshape(pts.shape[:-1])
             cols.append(np.maximum(0.0, depth.max(axis=3)).reshape(n, 6) / PAD_POSITION_SCALE_M)
-            cols.append((np.maximum(0.0, CLEARANCE_M - sd[:, nb:]).max(axis=1) / PAD_POSITION_SCALE_M)[:, None])
+            cols.append((np.maximum(0.0, CLEARANCE_M - sd[:, nb:nb + len(_BOX)]).max(axis=1)
+                         / PAD_POSITION_SCALE_M)[:, None])
+            if rest is not None:
+                rd = rest_r[None, None, :, None] - sd[:, nb + len(_BOX):].reshape((n,) + rest_shape)
+                cols.append(np.maximum(0.0, rd.max(axis=3)).min(axis=1) / PAD_POSITION_SCALE_M)
         return np.concatenate(cols, axis=1)
 
     def fun(x):
@@ -325,4 +349,4 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
     return Placement(pos, u @ vt, tuple(fingers), x[:8].reshape(2, 4).copy(), perr, aerr, x[8:10].copy(), x[10:12].copy())
 
 
-__all__ = ["PAD_ROLL_RAD", "PAD_S_RANGE", "Placement", "SurfaceSDF", "pad_frame", "place_pads"]
+__all__ = ["PAD_ROLL_RAD", "PAD_S_RANGE", "Placement", "SurfaceSDF", "pad_frame", "place_pads", "rest_fingers"]
