@@ -52,6 +52,10 @@ SOLVE_TOL = 1e-4
 DISTAL_SLACK_M = 5e-4
 #: Palm rolls about the pad line tried as starting points (the best one starts the solve).
 ROLL_STARTS = 12
+#: Solves tried per placement, from the best palm-roll starts in order, until one converges (2:
+#: solved placements +20–40 % on the box and the gun, measured over 50 pairs each; a third adds
+#: less than the second at the same cost).
+SOLVE_STARTS = 2
 #: Finite-difference step of the Jacobian (rad, or fraction of the distal bone for ``s``).
 FD_STEP = 1e-6
 #: Clearance the solve keeps between the object and the palm and the non-distal bones (m), beyond
@@ -335,18 +339,23 @@ def place_pads(model: HandModel, fingers: tuple[int, int], targets: np.ndarray, 
     # start from the best of ROLL_STARTS palm rolls (one batched evaluation)
     starts = np.repeat(x0[None], ROLL_STARTS, axis=0)
     starts[:, 12] = float(roll) + 2 * np.pi * np.arange(ROLL_STARTS) / ROLL_STARTS
-    x0 = starts[int(np.argmin((residuals(starts) ** 2).sum(axis=1)))]
-    res = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", max_nfev=MAX_NFEV, ftol=SOLVE_TOL,
-                        xtol=SOLVE_TOL, gtol=SOLVE_TOL)
-    x = res.x
-    joints, pad, m = batch.chains(x[None])
-    rot, pos = batch.pose(pad, targets, x[None, 12])
-    rot, pos = rot[0], pos[0]
-    perr = abs(float(np.linalg.norm(pad[0, 1] - pad[0, 0])) - width)
-    cosang = -np.einsum("ij,fj,fi->f", rot, m[0], normals)
-    aerr = float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))).max())
-    u, _, vt = np.linalg.svd(rot)
-    return Placement(pos, u @ vt, tuple(fingers), x[:8].reshape(2, 4).copy(), perr, aerr, x[8:10].copy(), x[10:12].copy())
+    order = np.argsort((residuals(starts) ** 2).sum(axis=1))
+    for x0 in starts[order[:SOLVE_STARTS]]:
+        res = least_squares(fun, x0, jac=jac, bounds=(lo, hi), method="trf", max_nfev=MAX_NFEV, ftol=SOLVE_TOL,
+                            xtol=SOLVE_TOL, gtol=SOLVE_TOL)
+        x = res.x
+        joints, pad, m = batch.chains(x[None])
+        rot, pos = batch.pose(pad, targets, x[None, 12])
+        rot, pos = rot[0], pos[0]
+        perr = abs(float(np.linalg.norm(pad[0, 1] - pad[0, 0])) - width)
+        cosang = -np.einsum("ij,fj,fi->f", rot, m[0], normals)
+        aerr = float(np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0))).max())
+        u, _, vt = np.linalg.svd(rot)
+        sol = Placement(pos, u @ vt, tuple(fingers), x[:8].reshape(2, 4).copy(), perr, aerr, x[8:10].copy(),
+                        x[10:12].copy())
+        if sol.solved:
+            break
+    return sol
 
 
 __all__ = ["PAD_ROLL_RAD", "PAD_S_RANGE", "Placement", "SurfaceSDF", "pad_frame", "place_pads", "rest_fingers"]
