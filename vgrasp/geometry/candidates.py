@@ -105,8 +105,10 @@ class CandidateConfig(Config):
         Share of candidates whose thumb and opposing finger pads are *placed* on an antipodal pair
         by inverse kinematics (:mod:`vgrasp.geometry.placement`): contacts that oppose by
         construction. The rest come from the closing sampler below (antipodal palm poses closed
-        along the synergy, approaches, and the grasp families the rules must reject). 0.6:
-        judgement call — a study needs both physics outcomes (docs/tuning.md).
+        along the synergy, approaches, and the grasp families the rules must reject). 0.75:
+        judgement call — a study needs both physics outcomes; on ``study_pads.toml`` placed
+        candidates hold 52 %, the closing sampler's 3 %, and a placed index whose solves all fail
+        falls back to the sampler, so 0.75 gives 27 % stable (0.6: 23 %) (docs/physics_truth.md).
     antipodal_fraction
         Of the closing sampler's candidates, the share made from antipodal surface pairs; the rest approach from a random
         direction. 0.75: judgement call — mostly grasps that have a chance, some that do not, so the
@@ -153,7 +155,7 @@ class CandidateConfig(Config):
 
     what = "candidate"
 
-    placed_fraction: float = number(0.6, ge=0, le=1)
+    placed_fraction: float = number(0.75, ge=0, le=1)
     antipodal_fraction: float = number(0.75, ge=0, le=1)
     all_fingers_fraction: float = number(0.4, ge=0, le=1)
     antipodal_angle_deg: float = number(25.0, gt=0, lt=90, unit="degrees")
