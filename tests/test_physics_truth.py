@@ -35,8 +35,8 @@ def world():
 
 
 def _tripod(gen) -> GraspCandidate:
-    """Candidate 8 of seed 0: thumb and middle on opposite side faces, the index under the cube."""
-    c = gen.candidate(8)
+    """Candidate 6 of seed 0: thumb and middle on opposite side faces, the index under the cube."""
+    c = gen.candidate(6)
     fc = gen.contacts.finger_contacts(c.angles, c.palm_position, c.palm2world)
     assert fc.names == ("thumb", "index", "middle")
     assert fc.normals[0] @ fc.normals[2] < -0.99  # thumb opposes the middle finger
@@ -118,8 +118,8 @@ def pad_world():
 
 
 def _pinch(gen) -> GraspCandidate:
-    """Candidate 17 of seed 0: thumb and index on opposite faces, both distal links touching."""
-    c = gen.candidate(17)
+    """Candidate 37 of seed 0: thumb and index only, both distal links touching (their pads press)."""
+    c = gen.candidate(37)
     fc = gen.contacts.finger_contacts(c.angles, c.palm_position, c.palm2world)
     assert fc.names == ("thumb", "index")
     return c
