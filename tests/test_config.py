@@ -6,10 +6,10 @@ from vgrasp.config import PRESETS, GraspConfig, MaterialOverride, load_config, p
 
 def test_defaults_follow_the_spec():
     c = GraspConfig()
-    # the pairing is the pad-truth study's choice (docs/tuning.md); the seed's literal all-pairs is
-    # the seed001 preset
+    # the pairing and the θ mode are the pad-truth study's choice (docs/tuning.md); the seed's
+    # literal all-pairs at a fixed 90° is the seed001 preset
     assert (c.angle_deg, c.pairing, c.angle_mode, c.finger_force, c.collinear_area) == (
-        90.0, "opposition", "fixed", 5.0, 1e-5)
+        90.0, "opposition", "coulomb", 5.0, 1e-5)
     assert c.beta >= c.alpha and c.pinch_beta >= c.pinch_alpha
     assert c.to_dict()["materials"] == {}
 
@@ -17,16 +17,16 @@ def test_defaults_follow_the_spec():
 def test_the_seed001_preset_is_the_seeds_literal_rule_2(tmp_path, monkeypatch):
     s = preset("seed001")
     assert (s.angle_deg, s.pairing, s.angle_mode) == (90.0, "all-pairs", "fixed")
-    assert s == GraspConfig(pairing="all-pairs") and load_config("seed001") == s
+    assert s == GraspConfig(pairing="all-pairs", angle_mode="fixed") and load_config("seed001") == s
     # every other field is the default's
-    assert {k: v for k, v in s.to_dict().items() if k != "pairing"} == {
-        k: v for k, v in GraspConfig().to_dict().items() if k != "pairing"}
+    assert {k: v for k, v in s.to_dict().items() if k not in ("pairing", "angle_mode")} == {
+        k: v for k, v in GraspConfig().to_dict().items() if k not in ("pairing", "angle_mode")}
     with pytest.raises(ValueError, match="'seed002'.*seed001"):
         preset("seed002")
     # a file of the preset's name wins over the preset
     monkeypatch.chdir(tmp_path)
     (tmp_path / "seed001").write_text('pairing = "opposition"\nangle_deg = 100\n')
-    assert load_config("seed001") == GraspConfig(angle_deg=100.0)
+    assert load_config("seed001") == GraspConfig(angle_deg=100.0)  # the file: the defaults + its keys
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -128,7 +128,7 @@ def test_the_pad_truth_preset_is_the_soft_finger_wrench_check():
     """The pad-truth study's best-agreeing family (docs/tuning.md): the wrench LP with soft fingers."""
     cfg = preset("pad-truth")
     assert cfg.wrench and cfg.wrench_torsion_m == pytest.approx(0.002) and cfg.pairing == "opposition"
-    assert cfg.angle_deg == 60.0 and cfg.finger_force == GraspConfig().finger_force
+    assert cfg.angle_deg == 60.0 and cfg.angle_mode == "coulomb" and cfg.finger_force == GraspConfig().finger_force
 
 
 def test_the_gesture_device_agreement_config_loads():

@@ -52,6 +52,9 @@ def test_the_rules_reject_below_and_accept_above_the_physical_mu():
     # a fixed 90° Rule 2 accepts a 130° pair whatever μ; θ_crit = 180° − 2·atan μ knows the wedge
     assert wedge["rules_by_angle_mode"]["fixed"] == {"below": True, "above": True}
     assert wedge["rules_by_angle_mode"]["friction"] == {"below": False, "above": True}
+    # the default coulomb mode judges the widest pair by θ_crit: right on both sides
+    assert wedge["rules_by_angle_mode"]["coulomb"] == {"below": False, "above": True}
+    assert wedge["angle_mode"] == "coulomb" and wedge["rules_right"]
     friction = check_case(MODEL, Case("wedge", "prism", 25.0, 0.1, 5.0), GraspConfig(angle_mode="friction"))
     assert friction["rules_right"] and friction["angle_mode"] == "friction"
     for rec in (load, wedge):

@@ -153,12 +153,14 @@ def test_vectorised_settings_equal_scalar_evaluate(seed):
         masses.append(mass)
         dists.append(dist)
     n = 30
+    mode = rng.random(n)  # < 0.3 friction, > 0.7 coulomb, else fixed
     grid = SettingsGrid(
         np.where(rng.random(n) < 0.3, 90.0, rng.uniform(20, 175, n)),
         rng.random(n) < 0.5,
         rng.uniform(0, 1.2, n),
         rng.uniform(0.5, 10, n),
-        rng.random(n) < 0.4,
+        mode < 0.3,
+        mode > 0.7,
     )
     batch = CandidateBatch.from_finger_contacts(cands, np.array(dists))
     out = evaluate_settings(batch, grid, collinear_area=1e-5)
@@ -221,7 +223,7 @@ def test_friction_mode_is_the_coulomb_wedge_boundary(lean, mu, pairing):
 
 
 def test_friction_mode_per_material():
-    cfg = GraspConfig(angle_deg=90.0, friction=0.5,
+    cfg = GraspConfig(angle_deg=90.0, friction=0.5, angle_mode="fixed",
                       materials={"rubber": {"angle_mode": "friction", "friction": 1.2}, "steel": {"friction": 0.2}})
     assert cfg.material_angle_mode("rubber") == "friction" and cfg.material_angle_mode("steel") == "fixed"
     assert cfg.rule2_angle_deg("rubber") == friction_angle_deg(1.2)
@@ -242,8 +244,49 @@ def test_angle_mode_refused_by_name():
     import pytest
 
     with pytest.raises(ValueError, match="angle_mode must be one of"):
-        GraspConfig(angle_mode="coulomb")
+        GraspConfig(angle_mode="wedge")
     with pytest.raises(ValueError, match=r"\[materials.x\] angle_mode must be one of"):
         GraspConfig(materials={"x": {"angle_mode": "nope"}})
-    with pytest.raises(ValueError, match="angle_mode must be 'fixed' or 'friction'"):
+    with pytest.raises(ValueError, match="angle_mode must be one of"):
         SettingsGrid.product([90], ["all-pairs"], [0.5], [5.0], angle_modes=("nope",))
+
+
+@pytest.mark.slow
+@settings(max_examples=200, deadline=None)
+@given(lean=st.floats(1.0, 80.0), mu=st.floats(0.02, 5.0), pairing=st.sampled_from(["all-pairs", "opposition"]))
+def test_coulomb_mode_is_the_wedge_boundary_on_a_pinch(lean, mu, pairing):
+    # two pads: the widest pair is the pair, so "coulomb" refuses exactly where Coulomb says the
+    # squeeze pushes the wedge out (tan lean > μ), whatever the fixed θ lets through
+    assume(abs(np.degrees(np.arctan(mu)) - lean) > 1e-6)
+    cfg = GraspConfig(angle_mode="coulomb", angle_deg=10.0, pairing=pairing, friction=mu)
+    e = evaluate(_opposed_pads(lean), ObjectProps(0.1), cfg, disturbance=(0.0, 0.0, 0.0))
+    assert e.rule2.passed == (np.tan(np.radians(lean)) < mu)
+    assert e.rule2.angle_mode == "coulomb" and e.rule2.angle_deg == 10.0
+    assert abs(e.rule2.coulomb_angle_deg - friction_angle_deg(mu)) < 1e-12
+    assert abs(e.rule2.widest_angle_deg - (180.0 - 2 * lean)) < 1e-6
+
+
+def test_coulomb_mode_judges_the_widest_pair_and_says_so():
+    # thumb against index (160° apart: a 10° lean) and a middle finger 90° from both: opposition at
+    # 80° passes in fixed mode; coulomb also needs the widest pair (thumb–index) beyond θ_crit(μ)
+    b = np.radians(10.0)
+    pts = np.array([[-0.02, 0, 0], [0.02, 0, 0], [0, 0.02, 0]])
+    nrm = np.array([[-np.cos(b), 0, np.sin(b)], [np.cos(b), 0, np.sin(b)], [0, 1.0, 0]])
+    cs = ContactSet(pts, nrm, np.array([5.0, 5.0, 5.0]), np.array([0, 1, 2]))
+    held = evaluate(cs, ObjectProps(0.1, friction=0.5), GraspConfig(angle_deg=80.0))  # tan 10° < 0.5
+    assert held.rule2.passed and "widest pair (160.0°) beyond θ_crit" in held.reasons[1]
+    slips = evaluate(cs, ObjectProps(0.1, friction=0.1), GraspConfig(angle_deg=80.0))  # tan 10° > 0.1
+    assert not slips.rule2.passed and slips.rule2.weakest == ("thumb", "index")
+    assert "push the object out" in slips.reasons[1] and "thumb–index" in slips.reasons[1]
+    assert evaluate(cs, ObjectProps(0.1, friction=0.1), GraspConfig(angle_deg=80.0, angle_mode="fixed")).rule2.passed
+    d = slips.rule2.to_dict()
+    assert d["angle_mode"] == "coulomb" and d["widest_angle_deg"] == pytest.approx(160.0)
+    assert d["coulomb_angle_deg"] == pytest.approx(friction_angle_deg(0.1))
+
+
+def test_settings_grid_coulomb_mode():
+    m = SettingsGrid.product([90], ["opposition"], [0.3], [5.0], angle_modes=("fixed", "friction", "coulomb"))
+    assert [m.setting(i)["angle_mode"] for i in range(3)] == ["fixed", "friction", "coulomb"]
+    assert m.widest_friction.tolist() == [False, False, True] and m.by_friction.tolist() == [False, True, False]
+    with pytest.raises(ValueError, match="either"):
+        SettingsGrid([90.0], [True], [0.5], [5.0], [True], [True])

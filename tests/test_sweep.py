@@ -95,7 +95,8 @@ def test_analysis_matches_the_scalar_rules(serial_run):
         rows = [r for r in recs if info["material"] in (r["material"], "all")]
         verdicts, truth = [], []
         for r in rows:
-            cfg_r = GraspConfig(angle_deg=b["angle_deg"], pairing=b["pairing"], finger_force=b["finger_force"])
+            cfg_r = GraspConfig(angle_deg=b["angle_deg"], pairing=b["pairing"], finger_force=b["finger_force"],
+                                angle_mode=b["angle_mode"])
             ex = evaluate(finger_contacts_from_dict(r["contacts"]), ObjectProps(r["mass"], b["friction"]), cfg_r)
             verdicts.append(ex.grasped)
             truth.append(r["truth"][label]["stable"])

@@ -28,8 +28,10 @@ from .configio import Config, choice, flag, integer, number, tables
 
 PAIRINGS: tuple[str, ...] = ("all-pairs", "opposition")
 #: Rule 2 threshold modes: ``"fixed"`` uses ``angle_deg``; ``"friction"`` derives θ from the pair's μ
-#: (:func:`friction_angle_deg`), ignoring ``angle_deg``.
-ANGLE_MODES: tuple[str, ...] = ("fixed", "friction")
+#: (:func:`friction_angle_deg`), ignoring ``angle_deg``; ``"coulomb"`` uses ``angle_deg`` for the
+#: pairing *and* asks the widest pair (the grasp's main opposition) to exceed θ_crit(μ): Coulomb's
+#: wedge condition on the pinch that squeezes, the other fingers judged by the fixed θ.
+ANGLE_MODES: tuple[str, ...] = ("fixed", "friction", "coulomb")
 #: What the gesture thresholds are multiples of: ``"m"`` the thumb metacarpal (seed 001 eq 3), ``"index"``
 #: the calibrated index finger length (proximal + middle + distal bone; docs/rules.md, "Choosing α and β").
 GESTURE_SCALES: tuple[str, ...] = ("m", "index")
@@ -69,7 +71,8 @@ class MaterialOverride(Config):
 
     angle_deg : Rule 2 threshold θ in degrees, in (0, 180).
     friction : Coulomb friction coefficient μ ≥ 0 of finger on this material.
-    angle_mode : ``"fixed"`` (θ = angle_deg) or ``"friction"`` (θ = θ_crit(μ)) for this material.
+    angle_mode : ``"fixed"`` (θ = angle_deg), ``"friction"`` (θ = θ_crit(μ)) or ``"coulomb"`` (θ =
+        angle_deg and the widest pair beyond θ_crit(μ)) for this material.
     """
 
     what = "material override"
@@ -92,7 +95,8 @@ class GraspConfig(Config):
     angle_deg : Rule 2 threshold θ, degrees; a pair passes when its normal angle is strictly > θ.
     angle_mode : ``"fixed"`` — θ is ``angle_deg``; ``"friction"`` — θ is θ_crit = 180° − 2·atan(μ)
         of the pair's μ (:func:`friction_angle_deg`; the object's μ, else the material's, else
-        ``friction``), the threshold two opposed pads need to hold by Coulomb friction.
+        ``friction``), the threshold two opposed pads need to hold by Coulomb friction;
+        ``"coulomb"`` — θ is ``angle_deg`` and the widest pair must also exceed θ_crit(μ).
     pairing : ``"all-pairs"`` (every pair of counted fingers) or ``"opposition"`` (every finger has
         at least one partner beyond θ).
     friction : default finger–object friction coefficient μ (an object's own μ overrides it).
@@ -129,8 +133,11 @@ class GraspConfig(Config):
 
     # θ = 90°: seed 001 §4.1 ("temporarily defined as 90°"), docs/rules.md.
     angle_deg: float = angle_deg(90.0)
-    # "fixed": the seed's literal rule (a fixed θ); "friction" is the Coulomb-derived option.
-    angle_mode: str = choice("fixed", ANGLE_MODES)
+    # "coulomb": the pad-truth study's choice (docs/tuning.md, "The default setting"): the fixed θ
+    # for the pairing, and the widest pair within Coulomb's wedge condition, so a squeeze that pushes
+    # the object out of a pinch is refused (vgrasp friction-check's wedge); the seed's literal rule is
+    # "fixed" (the seed001 preset).
+    angle_mode: str = choice("coulomb", ANGLE_MODES)
     # opposition: the pad-truth study's choice (docs/tuning.md); the seed's literal all-pairs is the
     # seed001 preset.
     pairing: str = choice("opposition", PAIRINGS)
@@ -207,8 +214,8 @@ class GraspConfig(Config):
         return self.angle_mode if ov is None or ov.angle_mode is None else ov.angle_mode
 
     def rule2_angle_deg(self, material: str | None, mu: float | None = None) -> float:
-        """The θ Rule 2 compares with for a material: its fixed θ, or θ_crit(μ) in ``"friction"`` mode
-        (μ = ``mu`` when given, e.g. the object's own, else the material's)."""
+        """The θ Rule 2's pairing compares with for a material: its fixed θ, or θ_crit(μ) in
+        ``"friction"`` mode (μ = ``mu`` when given, e.g. the object's own, else the material's)."""
         angle, mat_mu = self.material_values(material)
         if self.material_angle_mode(material) == "friction":
             return friction_angle_deg(mat_mu if mu is None else mu)
@@ -263,9 +270,12 @@ PRESETS: dict[str, Mapping[str, Any]] = {
     "seed001": {"pairing": "all-pairs", "angle_deg": 90.0, "angle_mode": "fixed"},
     # The family that agrees best with the pad ground truth (docs/tuning.md, "Rule families against
     # the pad truth"): the wrench LP with soft fingers of torsion 2 mm decides (force *and* torque,
-    # bounded by finger_force), Rule 2 only refuses pairs under 60°. An LP per judgement (~1–2 ms):
+    # bounded by finger_force); Rule 2 refuses pairs under 60° and a widest pair outside Coulomb's
+    # wedge condition (the LP alone would accept a squeeze that pushes the object out, having no
+    # disturbance to resist). An LP per judgement (~1–2 ms):
     # for offline evaluation (`vgrasp grasps`, `rules check`), not the frame loop.
-    "pad-truth": {"pairing": "opposition", "angle_deg": 60.0, "wrench": True, "wrench_torsion_m": 0.002},
+    "pad-truth": {"pairing": "opposition", "angle_deg": 60.0, "angle_mode": "coulomb", "wrench": True,
+                  "wrench_torsion_m": 0.002},
 }
 
 

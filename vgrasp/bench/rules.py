@@ -97,7 +97,8 @@ def bench_settings_verdicts(candidates: int = 1000, settings: int = 1000, seed: 
     t0 = time.perf_counter()
     for i in range(k):
         st = grid.setting(i % len(grid))
-        cfg = GraspConfig(angle_deg=st["angle_deg"], pairing=st["pairing"], finger_force=st["finger_force"])
+        cfg = GraspConfig(angle_deg=st["angle_deg"], pairing=st["pairing"], finger_force=st["finger_force"],
+                          angle_mode=st["angle_mode"])
         evaluate(cands[i % len(cands)], ObjectProps(0.2, st["friction"]), cfg, disturbance=fe)
     ds = (time.perf_counter() - t0) / k
     return {

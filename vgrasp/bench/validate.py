@@ -83,7 +83,8 @@ def bench_sweep_verdicts(candidates: int = 1000, settings: int = 1000, seed: int
     t0 = time.perf_counter()
     for i in range(k):
         s = grid.setting(i % settings)
-        cfg = GraspConfig(angle_deg=s["angle_deg"], pairing=s["pairing"], finger_force=s["finger_force"])
+        cfg = GraspConfig(angle_deg=s["angle_deg"], pairing=s["pairing"], finger_force=s["finger_force"],
+                          angle_mode=s["angle_mode"])
         evaluate(cands[i % candidates], ObjectProps(float(masses[idx[i % candidates]]), s["friction"]), cfg,
                  disturbance=dist[i % candidates])
     ds = (time.perf_counter() - t0) / k

@@ -74,18 +74,20 @@ class CandidateBatch:
 class SettingsGrid:
     """S rule settings: angle_deg (S,), opposition (S,) bool (False = all-pairs), friction (S,),
     finger_force (S,), by_friction (S,) bool (True = ``angle_mode "friction"``: θ = θ_crit(friction),
-    angle_deg then ignored; default all False)."""
+    angle_deg then ignored; default all False), widest_friction (S,) bool (True = ``angle_mode
+    "coulomb"``: the widest pair must also exceed θ_crit(friction); default all False)."""
 
     angle_deg: np.ndarray
     opposition: np.ndarray
     friction: np.ndarray
     finger_force: np.ndarray
     by_friction: np.ndarray | bool = False
+    widest_friction: np.ndarray | bool = False
 
     def __post_init__(self):
-        names = ("angle_deg", "opposition", "friction", "finger_force", "by_friction")
-        arrs = [np.atleast_1d(np.asarray(getattr(self, n), dtype=bool if n in ("opposition", "by_friction") else float))
-                for n in names]
+        names = ("angle_deg", "opposition", "friction", "finger_force", "by_friction", "widest_friction")
+        flags = ("opposition", "by_friction", "widest_friction")
+        arrs = [np.atleast_1d(np.asarray(getattr(self, n), dtype=bool if n in flags else float)) for n in names]
         s = np.broadcast_shapes(*(a.shape for a in arrs))
         if len(s) != 1:
             raise ValueError(f"settings must be 1-D arrays, got shapes {[a.shape for a in arrs]}")
@@ -98,6 +100,8 @@ class SettingsGrid:
             raise ValueError(f"friction must be >= 0, got {self.friction.tolist()[:10]}")
         if np.any(~np.isfinite(self.finger_force) | (self.finger_force <= 0)):
             raise ValueError(f"finger_force must be > 0, got {self.finger_force.tolist()[:10]}")
+        if np.any(self.by_friction & self.widest_friction):
+            raise ValueError("a setting is either angle_mode 'friction' (by_friction) or 'coulomb' (widest_friction)")
 
     def __len__(self) -> int:
         return len(self.angle_deg)
@@ -105,18 +109,19 @@ class SettingsGrid:
     @classmethod
     def product(cls, angles_deg, pairings, frictions, finger_forces, angle_modes=("fixed",)) -> "SettingsGrid":
         """The Cartesian product of the given values (pairing names ``all-pairs`` / ``opposition``,
-        angle modes ``fixed`` / ``friction``; the mode varies fastest). A ``friction`` setting ignores
-        its angle, so with both modes the friction-mode settings repeat once per angle."""
+        angle modes ``fixed`` / ``friction`` / ``coulomb``; the mode varies fastest). A ``friction``
+        setting ignores its angle, so the friction-mode settings repeat once per angle."""
         for p in pairings:
             if p not in PAIRINGS:
                 raise ValueError(f"pairing must be 'all-pairs' or 'opposition', got {p!r:.40}")
         for m in angle_modes:
             if m not in ANGLE_MODES:
-                raise ValueError(f"angle_mode must be 'fixed' or 'friction', got {m!r:.40}")
+                raise ValueError(f"angle_mode must be one of {list(ANGLE_MODES)}, got {m!r:.40}")
         g = np.meshgrid(np.asarray(angles_deg, float), np.asarray([p == "opposition" for p in pairings]),
                         np.asarray(frictions, float), np.asarray(finger_forces, float),
-                        np.asarray([m == "friction" for m in angle_modes]), indexing="ij")
-        return cls(*(a.ravel() for a in g))
+                        np.arange(len(angle_modes)), indexing="ij")
+        mode = np.asarray(list(angle_modes))[g[4].ravel()]
+        return cls(*(a.ravel() for a in g[:4]), mode == "friction", mode == "coulomb")
 
     @classmethod
     def from_configs(cls, configs: Sequence[GraspConfig], material: str | None = None,
@@ -137,8 +142,9 @@ class SettingsGrid:
             angle, mu = cfg.material_values(material)
             if object_friction is not None:
                 mu = float(object_friction)
-            rows.append((angle, cfg.pairing == "opposition", mu, cfg.finger_force,
-                         cfg.material_angle_mode(material) == "friction"))
+            mode = cfg.material_angle_mode(material)
+            rows.append((angle, cfg.pairing == "opposition", mu, cfg.finger_force, mode == "friction",
+                         mode == "coulomb"))
         return cls(*(np.asarray(col) for col in zip(*rows)))
 
     def threshold_deg(self) -> np.ndarray:
@@ -151,7 +157,7 @@ class SettingsGrid:
             "pairing": "opposition" if self.opposition[i] else "all-pairs",
             "friction": float(self.friction[i]),
             "finger_force": float(self.finger_force[i]),
-            "angle_mode": "friction" if self.by_friction[i] else "fixed",
+            "angle_mode": "friction" if self.by_friction[i] else "coulomb" if self.widest_friction[i] else "fixed",
         }
 
 
@@ -186,15 +192,16 @@ def _batch_rule1(b: CandidateBatch, collinear_area: float) -> np.ndarray:
     return ((n >= 2) & thumb) | ((n >= 3) & spans_triangle(area, collinear_area))
 
 
-def _batch_rule2_values(b: CandidateBatch) -> tuple[np.ndarray, np.ndarray]:
-    """(all-pairs decisive angle (C,), opposition decisive angle (C,)) in degrees."""
+def _batch_rule2_values(b: CandidateBatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(all-pairs decisive angle (C,), opposition decisive angle (C,), widest pair angle (C,)) in degrees."""
     dots = np.einsum("cik,cjk->cij", b.normals, b.normals)
     ang = np.degrees(np.arccos(np.clip(dots, -1.0, 1.0)))
     pair = b.mask[:, :, None] & b.mask[:, None, :] & ~np.eye(5, dtype=bool)[None]
     all_pairs = np.where(pair, ang, np.inf).min(axis=(1, 2))
     best = np.where(pair, ang, -np.inf).max(axis=2)
     opp = np.where(b.mask, best, np.inf).min(axis=1)
-    return all_pairs, opp
+    widest = np.where(b.mask, best, -np.inf).max(axis=1)
+    return all_pairs, opp, widest
 
 
 def evaluate_settings(
@@ -216,9 +223,12 @@ def evaluate_settings(
     """
     c, s = len(batch), len(settings)
     r1 = _batch_rule1(batch, collinear_area)
-    ap, opp = _batch_rule2_values(batch)
+    ap, opp, widest = _batch_rule2_values(batch)
     dec = np.where(settings.opposition[None, :], opp[:, None], ap[:, None])
     r2 = r1[:, None] & angle_passes(dec, settings.threshold_deg()[None, :])
+    if settings.widest_friction.any():
+        wide = angle_passes(widest[:, None], friction_angle_deg(settings.friction)[None, :])
+        r2 &= ~settings.widest_friction[None, :] | wide
 
     fe = np.linalg.norm(batch.disturbance, axis=1)  # (C,)
     zero = no_disturbance(fe)

@@ -4,7 +4,7 @@ Records are read by attribute only (any object with the fields of :mod:`vgrasp.r
 """
 from __future__ import annotations
 
-from .ties import no_disturbance
+from .ties import angle_passes, no_disturbance
 
 
 def _join(names) -> str:
@@ -31,9 +31,16 @@ def _reason_rule1(r) -> str:
 
 
 def _reason_rule2(r) -> str:
+    if r.angle_mode == "coulomb" and r.widest_angle_deg is not None and not r.passed \
+            and angle_passes(r.min_angle_deg, r.angle_deg):
+        a, b = r.weakest
+        return (f"Rule 2 failed: the widest pair ({a}–{b}, {r.widest_angle_deg:.1f}°) is not more than "
+                f"θ_crit = {r.coulomb_angle_deg:.1f}° at μ {r.friction:g}: the squeeze would push the object out")
     s = _reason_rule2_text(r)
     if r.angle_mode == "friction":
         s += f" (θ = θ_crit at μ {r.friction:g})"
+    elif r.angle_mode == "coulomb" and r.passed:
+        s += f"; the widest pair ({r.widest_angle_deg:.1f}°) beyond θ_crit = {r.coulomb_angle_deg:.1f}° at μ {r.friction:g}"
     return s
 
 

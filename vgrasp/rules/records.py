@@ -100,7 +100,9 @@ class Rule2Result:
     for ``opposition`` the smallest over fingers of each finger's widest partner angle. The rule
     passes iff ``min_angle_deg > angle_deg``. ``pair_angles_deg`` lists every pair's angle in the
     order of ``itertools.combinations(fingers, 2)``. ``angle_mode`` says where θ came from:
-    ``"fixed"`` (configured) or ``"friction"`` (θ_crit of ``friction``, the pair's μ).
+    ``"fixed"`` (configured), ``"friction"`` (θ_crit of ``friction``, the pair's μ) or ``"coulomb"``
+    (configured, and the widest pair's angle ``widest_angle_deg`` must also exceed ``coulomb_angle_deg``
+    = θ_crit of ``friction``).
     """
 
     passed: bool | None
@@ -112,7 +114,9 @@ class Rule2Result:
     pair_dots: tuple[float, ...] | None = None  # cosines of the pair angles, same order
     weakest: tuple[str, ...] = ()  # the pair (all-pairs) or finger (opposition) that decides
     angle_mode: str = "fixed"
-    friction: float | None = None  # μ that set θ in "friction" mode
+    friction: float | None = None  # μ that set θ in "friction" mode (θ_crit in "coulomb" mode)
+    widest_angle_deg: float | None = None  # the widest pair's angle (judged in "coulomb" mode)
+    coulomb_angle_deg: float | None = None  # θ_crit(friction) the widest pair must exceed ("coulomb")
 
     @property
     def pair_angles_deg(self) -> tuple[float, ...] | None:
@@ -129,6 +133,8 @@ class Rule2Result:
             "angle_mode": self.angle_mode,
             "min_angle_deg": self.min_angle_deg,
             "min_pair_angle_deg": self.min_pair_angle_deg,
+            "widest_angle_deg": self.widest_angle_deg,
+            "coulomb_angle_deg": self.coulomb_angle_deg,
             "pair_angles_deg": pairs,
             "weakest": list(self.weakest) if self.passed is not None else None,
         }

@@ -68,6 +68,7 @@ def rule2(
     normals: Sequence[Sequence[float]],
     angle_deg: float = 90.0,
     pairing: str = "all-pairs",
+    widest_over_deg: float | None = None,
 ) -> Rule2Result:
     """Rule 2, contact normals (seed 001 §4.1 (2), docs/rules.md). Call only when Rule 1 passed.
 
@@ -77,6 +78,8 @@ def rule2(
     normals : (j, 3) unit outward normals per finger
     angle_deg : θ; an angle passes when strictly greater
     pairing : ``"all-pairs"`` — every pair > θ; ``"opposition"`` — every finger has a partner > θ
+    widest_over_deg : when given (``angle_mode = "coulomb"``: θ_crit(μ)), the widest pair's angle
+        must also be strictly greater than it
 
     Returns
     -------
@@ -115,8 +118,26 @@ def rule2(
         k = max(range(n), key=least.__getitem__)
         decisive = acos_deg(least[k])
         weakest = (names[k],)
-    return Rule2Result(angle_passes(decisive, angle_deg), pairing, angle_deg, decisive, min_pair, names,
-                       tuple(dots), weakest)
+    passed = angle_passes(decisive, angle_deg)
+    if widest_over_deg is None:
+        return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest)
+    widest = acos_deg(min(least))
+    if passed and not angle_passes(widest, widest_over_deg):
+        passed = False
+        k = min(range(len(dots)), key=dots.__getitem__)
+        weakest = _pair_names(names, k)
+    return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest,
+                       widest_angle_deg=widest, coulomb_angle_deg=float(widest_over_deg))
+
+
+def _pair_names(names: tuple[str, ...], k: int) -> tuple[str, str]:
+    """The names of pair ``k`` in the order of ``itertools.combinations``."""
+    n = len(names)
+    for i in range(n - 1):
+        if k < n - 1 - i:
+            return (names[i], names[i + 1 + k])
+        k -= n - 1 - i
+    raise IndexError(k)
 
 
 def disturbance_force(
@@ -309,7 +330,7 @@ def evaluate(
     -----
     μ is the object's own friction, else the material override, else ``config.friction``; θ is the
     material override, else ``config.angle_deg``; in ``angle_mode = "friction"`` it is θ_crit(μ) =
-    180° − 2·atan(μ) of that μ. Unknown finger forces (NaN) are ``finger_force``.
+    180° − 2·atan(μ) of that μ; in ``"coulomb"`` the widest pair must also exceed θ_crit(μ). Unknown finger forces (NaN) are ``finger_force``.
     """
     cfg = config or _DEFAULT_CONFIG
     fc = contacts if isinstance(contacts, FingerContacts) else aggregate_by_finger(contacts)
@@ -317,17 +338,20 @@ def evaluate(
     angle, mu = cfg.material_values(obj.material)
     if obj.friction is not None:
         mu = obj.friction
-    by_friction = cfg.material_angle_mode(obj.material) == "friction"
-    if by_friction:
+    mode = cfg.material_angle_mode(obj.material)
+    widest_over = None
+    if mode == "friction":
         angle = friction_angle_deg(mu)
+    elif mode == "coulomb":
+        widest_over = friction_angle_deg(mu)
 
     r1 = rule1(codes, points, cfg.collinear_area)
     if r1.passed:
-        r2 = rule2(codes, normals, angle, cfg.pairing)
+        r2 = rule2(codes, normals, angle, cfg.pairing, widest_over)
     else:
-        r2 = Rule2Result(None, cfg.pairing, angle)
-    if by_friction:
-        r2 = replace(r2, angle_mode="friction", friction=mu)
+        r2 = Rule2Result(None, cfg.pairing, angle, coulomb_angle_deg=widest_over)
+    if mode != "fixed":
+        r2 = replace(r2, angle_mode=mode, friction=mu)
     if r2.passed:
         ff = cfg.finger_force
         fs = [ff if f != f else f for f in forces]  # NaN (unknown) → finger_force

@@ -66,7 +66,7 @@ DEFAULT_WEDGE_MASS_KG = 0.1
 BELOW, ABOVE = 0.9, 1.1
 #: The verdicts the rules must give (reject below, accept above), and the Rule 2 modes also judged.
 RIGHT = {"below": False, "above": True}
-ANGLE_MODES = ("fixed", "friction")
+ANGLE_MODES = ("fixed", "friction", "coulomb")
 #: Where the object centre sits in the world (no ground: a dropped object just falls).
 CENTRE = (0.0, 0.0, 1.0)
 #: The wedge prism: width across the pads at the pad line, depth (along y) and height (along z), m.
