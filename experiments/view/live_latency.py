@@ -6,7 +6,8 @@ live session (grab_demo scene, 110 warm-up frames) runs for SECONDS, alternately
 the view served and headless Debian chromium (Playwright, SwiftShader WebGL) showing it, RUNS times each.
 Prints per run the session's latency_ms (frame read -> physics + engine + view publish done) and cpu_ms (the same
 span in the session thread's CPU time: the rest is waiting for a core or the interpreter lock), the frames
-accounting, the pose messages per second the page received and the load average; then the p99 ranges.
+accounting, the pose messages per second the page received, the browser's CPU seconds per second (all its
+processes) and the load average; then the p99 ranges.
 
     PYTHONPATH=$PWD python experiments/view/live_latency.py [SECONDS] [RUNS] [--in-process]
 """
@@ -21,8 +22,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from conftest import recording  # noqa: E402
+from idle_page import browser_cpu_s  # noqa: E402
 from test_view import CHROMIUM, CHROMIUM_ARGS, VIEWPORT  # noqa: E402
 from vgrasp.leap.live import ReplayServer  # noqa: E402
 from vgrasp.session import run_live  # noqa: E402
@@ -87,11 +90,14 @@ def with_view(browser, seconds: float, in_process: bool) -> dict:
         run.start()
         page.wait_for_function("window.vgrasp && window.vgrasp.sceneLoaded", timeout=60000)
         m0, t0 = page.evaluate("[window.vgrasp.messages, performance.now()]")
+        c0 = browser_cpu_s()
         run.join()
         m1, t1 = page.evaluate("[window.vgrasp.messages, performance.now()]")
+        c1 = browser_cpu_s()
         page.close()
     r = out["r"]
     return {**_keys(r), "page_messages_per_s": round((m1 - m0) / ((t1 - t0) / 1000), 1),
+            "browser_cpu_s_per_s": round((c1 - c0) / ((t1 - t0) / 1000), 2),
             "view_publish_us": feed.view_cost_us(), "attaches": sum(e["event"] == "attach" for e in r["events"]),
             "load": round(os.getloadavg()[0], 2)}
 
