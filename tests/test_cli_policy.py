@@ -77,6 +77,8 @@ CASES = [
     ("replay", "unwritable export", ["replay", REC, "--export-html", f"{UNWRITABLE}.html"], "vgrasp-policy-test"),
     ("replay", "export not html", ["replay", REC, "--export-html", "run.png"], ".html"),
     ("replay", "view flag without --view", ["replay", REC, "--port", "8080"], "need --view"),
+    ("replay", "linger without --view", ["replay", REC, "--linger", "5"], "--linger need --view"),
+    ("replay", "negative linger", ["replay", REC, "--view", "--linger", "-1"], "--linger"),
     ("rules check", "missing input", ["rules", "check", "nofile.json"], "no such file"),
     ("rules check", "wrong type", ["rules", "check", f"{IN}/case.json", "--angle", "wide"], "--angle"),
     ("rules check", "out of range", ["rules", "check", f"{IN}/case.json", "--angle", "200"], "--angle"),
