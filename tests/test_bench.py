@@ -53,3 +53,16 @@ def test_bench_view_times_the_feed_in_a_served_session():
     out = bench_view()
     assert out["view_us"] > 0 and out["view_frames"] > 100
     assert out["view_nodes"] == 1 + 1 + 5 + 16  # ground, table, the 5 objects, the hand's palm and 15 bones
+
+
+@pytest.mark.slow
+def test_bench_frame_times_the_physics_of_the_pipelines_own_world():
+    """The baseline world runs the engine outside the clock (it must reproduce the pipeline's events, or the
+    benchmark fails); the keys keep their meaning: ratio = frame_us / raw_step_us."""
+    from vgrasp.bench.frame import bench_frame
+
+    out = bench_frame()
+    assert {"frame_us", "raw_step_us", "raw_step_no_engine_us", "ratio", "realtime_factor", "python_us"} <= set(out)
+    assert out["ratio"] == pytest.approx(out["frame_us"] / out["raw_step_us"], rel=1e-3)
+    assert out["python_us"] == pytest.approx(out["frame_us"] - out["raw_step_us"], abs=0.02)
+    assert out["raw_step_us"] > 0 and out["raw_step_no_engine_us"] > 0 and out["accelerated"] is False

@@ -54,7 +54,9 @@ def run_all(progress: Callable[[str], None] | None = None) -> dict:
         for k, v in func().items():
             out[renames.get(k, k)] = round(v, 4) if isinstance(v, float) else v
     if "view_us" in out:
-        out["view_ratio"] = round(out["view_us"] / out["raw_step_us"], 4)  # target <= 0.10 (docs/view.md)
+        # target <= 0.10 (docs/view.md); against the steps of a world that holds nothing, what the
+        # figures of docs/view.md were measured against (raw_step_us before its world ran the engine)
+        out["view_ratio"] = round(out["view_us"] / out["raw_step_no_engine_us"], 4)
     return out
 
 

@@ -6,8 +6,13 @@ sends), is decoded (orjson, as :mod:`vgrasp.leap.live` does), parsed and validat
 retargeted, drives the physics hand, the physics
 advances the frame's substeps, the hand's health is checked, and the grasp engine runs (FSM,
 contact read-out, rules, attach/release). The baseline is ``stepSimulation`` alone on the same
-scene with the same substeps: a second world built identically is driven to the same targets
-outside the timed region and only its steps are timed. ``ratio = frame_us / raw_step_us``.
+world with the same substeps: a second world built identically runs the same pipeline, frame for
+frame, outside the timed region — its hand driven to the same targets, its health check, and its
+grasp engine, so it holds the ball with the same attach constraint over the same frames — and only its
+physics steps are timed. ``ratio = frame_us / raw_step_us``. (A baseline without the engine would time
+a world in which the ball is never attached: while the pipeline holds it, the attach constraint and
+the hand's contacts with the ball make each step dearer, and that physics would be counted as the
+Python layer's; the two worlds' engine events are compared, and differing ones fail the benchmark.)
 Setting up the session (building the hand body from the first frame: URDF load, constraint,
 motors) is outside the timed region in both: it happens once per session or hand id, not per frame.
 
@@ -61,7 +66,8 @@ def bench_frame() -> dict:
     -------
     dict with ``frame_us``, ``raw_step_us``, ``ratio``, ``realtime_factor`` (at 110 Hz tracking),
     ``steps_per_frame``, ``frames``, ``python_us`` (frame_us − raw_step_us: what the Python layer
-    adds) and ``accelerated`` (always False: everything runs as Python; the key stays for readers of
+    adds), ``raw_step_no_engine_us`` (the steps of a world whose hand is only driven, never holding
+    the ball: what ``raw_step_us`` was before the baseline ran the engine) and ``accelerated`` (always False: everything runs as Python; the key stays for readers of
     older results, which had an optional compiled fast path).
     """
     texts = _frames_json()
@@ -94,34 +100,49 @@ def bench_frame() -> dict:
                     continue
                 steps.append(tracker.step(frame))
                 engine.step(frame)  # FSM, contact read-out, rules, attach/release
-            return _clock() - t0, len(texts), steps
+            return _clock() - t0, len(texts), steps, [(e.frame, e.kind) for e in engine.events]
 
-    def raw(steps_per_frame: list) -> float:
+    def raw(steps_per_frame: list, events: list | None) -> float:
+        """Seconds of physics steps in the pipeline's world (``events``: the engine's, which the world
+        must reproduce), or, with ``events=None``, in a world whose hand is only driven."""
         with Sim(cfg) as sim:
-            demo_scene(sim)
+            scene = demo_scene(sim)
             tracker = HandTracker(sim, lambda h: model, sides=("right",))
+            engine = GraspEngine(tracker)
+            engine.register_object(scene["ball"], ObjectProps(mass=BALL_MASS, friction=BALL_FRICTION))
             stream = StreamValidator()
+            flt = FrameFilter(FilterConfig())
             total = 0.0
-            step = sim.client.stepSimulation
             for text, n in zip(texts, steps_per_frame):
                 frame = stream.accept(orjson.loads(text), parse_v6_frame)
+                frame = None if frame is None else flt.apply(frame)
                 if frame is None:
                     continue
-                # drive to the same targets outside the timed region; the first frame also builds the body
+                # everything but the physics outside the timed region, as HandTracker.step does it
+                # (the first frame also builds the body)
                 for hand in frame.hands:
                     body = tracker.body_for(hand)
-                    body.drive(hand.palm_position, hand.palm2world, body.model.retarget(hand))
+                    body.drive(hand.palm_position, hand.palm2world, body.model.retarget(hand), palm_quat=hand.palm_quat)
                 t = _clock()
-                for _ in range(n):
-                    step()
+                sim.step(n)
                 total += _clock() - t
+                if events is not None:
+                    for body in tracker.bodies.values():
+                        fault = body.check()
+                        if fault is not None:
+                            body.recover(fault)
+                    engine.step(frame)
+            got = [(e.frame, e.kind) for e in engine.events]
+            if events is not None and got != events:
+                raise RuntimeError(f"the baseline world's engine events {got} differ from the pipeline's {events}")
             return total
 
-    best_pipe, best_raw, steps = np.inf, np.inf, None
+    best_pipe, best_raw, best_bare, steps = np.inf, np.inf, np.inf, None
     for _ in range(REPEATS):
-        t_pipe, n, steps = pipeline()
+        t_pipe, n, steps, events = pipeline()
         best_pipe = min(best_pipe, t_pipe)
-        best_raw = min(best_raw, raw(steps))
+        best_raw = min(best_raw, raw(steps, events))
+        best_bare = min(best_bare, raw(steps, None))
     frame_us = best_pipe / n * 1e6
     raw_us = best_raw / n * 1e6
     return {
@@ -130,6 +151,7 @@ def bench_frame() -> dict:
         "ratio": round(frame_us / raw_us, 4),
         "realtime_factor": round((1e6 / TRACKING_HZ) / frame_us, 3),
         "python_us": round(frame_us - raw_us, 2),
+        "raw_step_no_engine_us": round(best_bare / n * 1e6, 2),
         "accelerated": False,
         "steps_per_frame": round(float(np.mean(steps)), 4),
         "frames": n,

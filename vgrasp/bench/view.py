@@ -6,7 +6,7 @@ a :class:`~vgrasp.view.feed.ViewFeed` served by a running :class:`~vgrasp.view.s
 :meth:`ViewFeed.publish` is timed (link and object poses, tracked joints, contacts, the FSM state and the
 rules' reasons, events, waking the server's loop). Sending to browsers happens on the server's own thread and
 is not part of it. CPU time of the session's thread, fastest of :data:`~vgrasp.bench.frame.REPEATS` repeats, as the
-frame benchmark. ``view_ratio = view_us / raw_step_us`` is added by :func:`vgrasp.bench.run_all`
+frame benchmark. ``view_ratio = view_us / raw_step_no_engine_us`` is added by :func:`vgrasp.bench.run_all`
 (target ≤ 0.10, docs/view.md).
 """
 from __future__ import annotations

@@ -19,7 +19,7 @@ SUFFIX_UNITS = (("_per_s", "/s"), ("_us", "µs"), ("_ms", "ms"), ("_fps", "pictu
                 ("_mm", "mm"), ("_speedup", "×"), ("_ratio", "×"), ("_factor", "×"), ("_s", "s"))
 #: Keys printed first (the frame pipeline: the bench's headline), with their targets.
 HEADLINE = (("frame_us", "frame pipeline, per tracking frame", None),
-            ("raw_step_us", "stepSimulation alone, same substeps", None),
+            ("raw_step_us", "stepSimulation alone, same world and substeps", None),
             ("ratio", "pipeline / physics alone", "≤ 1.3"),
             ("realtime_factor", "real-time factor at 110 Hz tracking", "≥ 10"))
 
