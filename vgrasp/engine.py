@@ -325,10 +325,12 @@ class GraspEngine:
         return pooled_from_pybullet(hands, obj)
 
     def _step_two_hands(self, frame: Frame, seen: set) -> list[Event]:
+        if self.pair is None and not seen.issuperset(TWO_HANDS):
+            return []  # not both hands tracked: nothing to judge
         t, fid = frame.timestamp, frame.frame_id
         data = {"hands": list(TWO_HANDS)}
         if self.pair is None:
-            if not all(side in seen for side in TWO_HANDS) or any(self.held(side) is not None for side in TWO_HANDS):
+            if any(self.held(side) is not None for side in TWO_HANDS):
                 return []
             touched = [self._touched(side) for side in TWO_HANDS]
             for obj in sorted(set.intersection(*touched)):

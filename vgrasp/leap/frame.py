@@ -175,7 +175,7 @@ class HandFrame:
         set_(self, "grab_strength", _strength("grab_strength", self.grab_strength))
         set_(self, "pinch_strength", _strength("pinch_strength", self.pinch_strength))
         if self.extended is not None:
-            ext = tuple(bool(e) for e in self.extended)
+            ext = tuple(map(bool, self.extended))
             if len(ext) != 5:
                 raise FrameError("bad_shape", f"extended must have 5 flags, got {len(ext)}")
             set_(self, "extended", ext)
