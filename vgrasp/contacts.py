@@ -382,13 +382,19 @@ def _from_groups(groups: dict, n_points: int) -> FingerContacts:
     for code in sorted(groups):
         p, n, f = _aggregate_one(*groups[code])
         if code == PALM_INDEX:
-            palm = (np.array(p), np.array(n), f)
+            palm = (p, n, f)
         else:
             fingers.append(code)
             pts.append(p)
             nrms.append(n)
             frcs.append(f)
-    fc = FingerContacts(fingers, pts, nrms, frcs, palm, n_points)
+    # the points and normals (and the palm's) as one array: one conversion instead of up to four
+    j = len(fingers)
+    rows = np.array(pts + nrms + ([] if palm is None else [palm[0], palm[1]]), dtype=float).reshape(-1, 3)
+    if palm is not None:
+        palm = (rows[2 * j], rows[2 * j + 1], palm[2])
+    fc = FingerContacts(np.array(fingers, dtype=np.int64), rows[:j], rows[j:2 * j], np.array(frcs, dtype=float),
+                        palm, n_points)
     # the plain lists the arrays were made of are what the rules read (as_lists): kept, not made again
     fc.__dict__["as_lists"] = (fingers, pts, nrms, frcs)
     return fc

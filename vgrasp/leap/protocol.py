@@ -126,7 +126,9 @@ def parse_hand(hand, pointables: list) -> HandFrame:
     by_type: dict[int, dict] = {}
     for p in pointables:
         if "type" in p:
-            t = integer(p["type"], "pointable type")
+            t = p["type"]
+            if type(t) is not int:  # the common case inline; integer() refuses (bools too) or accepts
+                t = integer(t, "pointable type")
         else:
             t = integer(p.get("id"), "pointable id") % 10
         if not 0 <= t <= 4:
