@@ -25,22 +25,22 @@ from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.units import GRAVITY
 from vgrasp.validate.physics_truth import TruthProtocol
 
-#: The families compared: the seed's literal rules, the shipped default (opposition 90°, coulomb
-#: mode), the fixed and the friction-derived θ, and the wrench LP with point contacts and with soft
-#: fingers of torsion γ (2 and 5 mm ≈ μ × a fingertip's contact radius); "pad-truth" is the preset of
-#: that name (θ 60° coulomb, γ 2 mm).
+#: The families compared: the seed's literal rules; the opposition pairing at 90° and 80° in the
+#: fixed and the coulomb mode (the shipped default: 80°, coulomb) and with θ_crit(μ) on every finger;
+#: the wrench LP with point contacts and with soft fingers of torsion γ 2, 5 and 10 mm ("pad-truth"
+#: is the preset of that name: θ 60° coulomb, γ 5 mm).
 FAMILIES: dict[str, GraspConfig] = {
-    "seed001 (all-pairs 90°)": preset("seed001"),
-    "default (opposition 90°, coulomb)": GraspConfig(),
-    "opposition 90°, fixed": GraspConfig(angle_mode="fixed"),
-    "opposition, θ_crit(μ)": GraspConfig(angle_mode="friction"),
-    "opposition 90° + wrench (point)": GraspConfig(angle_mode="fixed", wrench=True),
-    "opposition 60° + wrench (point)": GraspConfig(angle_deg=60.0, angle_mode="fixed", wrench=True),
-    "opposition 60° fixed + wrench (soft, 2 mm)": preset("pad-truth").override(angle_mode="fixed"),
-    "opposition 60° fixed + wrench (soft, 5 mm)": preset("pad-truth").override(angle_mode="fixed",
-                                                                               wrench_torsion_m=0.005),
-    "opposition 90° fixed + wrench (soft, 2 mm)": preset("pad-truth").override(angle_mode="fixed", angle_deg=90.0),
-    "pad-truth (60° coulomb + wrench, soft 2 mm)": preset("pad-truth"),
+    "seed001 (all-pairs 90°, fixed)": preset("seed001"),
+    "opposition 90°, fixed": GraspConfig(angle_deg=90.0, angle_mode="fixed"),
+    "opposition 90°, coulomb": GraspConfig(angle_deg=90.0),
+    "opposition 80°, fixed": GraspConfig(angle_mode="fixed"),
+    "default (opposition 80°, coulomb)": GraspConfig(),
+    "opposition, θ_crit(μ) (friction)": GraspConfig(angle_mode="friction"),
+    "opposition 60° fixed + wrench (point)": GraspConfig(angle_deg=60.0, angle_mode="fixed", wrench=True),
+    "opposition 60° coulomb + wrench (soft, 2 mm)": preset("pad-truth").override(wrench_torsion_m=0.002),
+    "pad-truth (60° coulomb + wrench, soft 5 mm)": preset("pad-truth"),
+    "opposition 60° coulomb + wrench (soft, 10 mm)": preset("pad-truth").override(wrench_torsion_m=0.01),
+    "default + wrench (soft, 5 mm)": GraspConfig(wrench=True, wrench_torsion_m=0.005),
 }
 
 

@@ -9,7 +9,7 @@ def test_defaults_follow_the_spec():
     # the pairing and the θ mode are the pad-truth study's choice (docs/tuning.md); the seed's
     # literal all-pairs at a fixed 90° is the seed001 preset
     assert (c.angle_deg, c.pairing, c.angle_mode, c.finger_force, c.collinear_area) == (
-        90.0, "opposition", "coulomb", 5.0, 1e-5)
+        80.0, "opposition", "coulomb", 5.0, 1e-5)
     assert c.beta >= c.alpha and c.pinch_beta >= c.pinch_alpha
     assert c.to_dict()["materials"] == {}
 
@@ -17,10 +17,11 @@ def test_defaults_follow_the_spec():
 def test_the_seed001_preset_is_the_seeds_literal_rule_2(tmp_path, monkeypatch):
     s = preset("seed001")
     assert (s.angle_deg, s.pairing, s.angle_mode) == (90.0, "all-pairs", "fixed")
-    assert s == GraspConfig(pairing="all-pairs", angle_mode="fixed") and load_config("seed001") == s
+    assert s == GraspConfig(pairing="all-pairs", angle_deg=90.0, angle_mode="fixed") and load_config("seed001") == s
     # every other field is the default's
-    assert {k: v for k, v in s.to_dict().items() if k not in ("pairing", "angle_mode")} == {
-        k: v for k, v in GraspConfig().to_dict().items() if k not in ("pairing", "angle_mode")}
+    rule2 = ("pairing", "angle_deg", "angle_mode")
+    assert {k: v for k, v in s.to_dict().items() if k not in rule2} == {
+        k: v for k, v in GraspConfig().to_dict().items() if k not in rule2}
     with pytest.raises(ValueError, match="'seed002'.*seed001"):
         preset("seed002")
     # a file of the preset's name wins over the preset
@@ -89,7 +90,7 @@ def test_override_wins_over_material_values():
     assert o.material_values("rubber") == (120.0, 0.9)
     assert c.override() is c
     w = c.with_materials({"wood": MaterialOverride(friction=0.3)})
-    assert w.material_values("wood") == (90.0, 0.3) and "rubber" in w.materials
+    assert w.material_values("wood") == (GraspConfig().angle_deg, 0.3) and "rubber" in w.materials
 
 
 REC = "../shared/leap-recordings/grab.json.lz"
@@ -127,7 +128,7 @@ def test_every_config_error_is_exit_2_and_one_line_naming_the_file_once(tmp_path
 def test_the_pad_truth_preset_is_the_soft_finger_wrench_check():
     """The pad-truth study's best-agreeing family (docs/tuning.md): the wrench LP with soft fingers."""
     cfg = preset("pad-truth")
-    assert cfg.wrench and cfg.wrench_torsion_m == pytest.approx(0.002) and cfg.pairing == "opposition"
+    assert cfg.wrench and cfg.wrench_torsion_m == pytest.approx(0.005) and cfg.pairing == "opposition"
     assert cfg.angle_deg == 60.0 and cfg.angle_mode == "coulomb" and cfg.finger_force == GraspConfig().finger_force
 
 

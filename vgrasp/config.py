@@ -131,8 +131,11 @@ class GraspConfig(Config):
     materials : per-material overrides of θ and μ (see :meth:`for_material`).
     """
 
-    # θ = 90°: seed 001 §4.1 ("temporarily defined as 90°"), docs/rules.md.
-    angle_deg: float = angle_deg(90.0)
+    # θ = 80°: the pad-truth study's choice (docs/tuning.md, "The default setting"): with the opposition
+    # pairing in the coulomb mode, F1 0.71 against 0.56 at 90° — a finger resting on a face
+    # perpendicular to the pinch is exactly 90° from it, which the strict "> 90°" refuses. Seed 001
+    # §4.1's "temporarily defined as 90°" is the seed001 preset (docs/rules.md).
+    angle_deg: float = angle_deg(80.0)
     # "coulomb": the pad-truth study's choice (docs/tuning.md, "The default setting"): the fixed θ
     # for the pairing, and the widest pair within Coulomb's wedge condition, so a squeeze that pushes
     # the object out of a pinch is refused (vgrasp friction-check's wedge); the seed's literal rule is
@@ -153,7 +156,7 @@ class GraspConfig(Config):
     # 8 edges: a common choice for a linearised friction cone (inscribed pyramid loses ≤ 1 − cos(π/8) ≈ 7.6%).
     wrench_cone_edges: int = integer(8, ge=3, le=64)
     # 0 m: point contacts, the friction-cone rule's own model. A fingertip pad's torsional friction is
-    # about μ × its contact radius (~0.5 × 5 mm); the pad-truth study's choice, 2 mm, is the pad-truth
+    # about μ × its contact radius (~0.5 × 5 mm); the pad-truth study's choice, 5 mm, is the pad-truth
     # preset (docs/tuning.md, "Rule families against the pad truth").
     wrench_torsion_m: float = number(0.0, ge=0, le=0.05, unit="m")
     # docs/rules.md: F_e defaults to gravity on the object plus m·a of the hand when known.
@@ -269,13 +272,14 @@ PRESETS: dict[str, Mapping[str, Any]] = {
     # pairing (docs/tuning.md, "The default setting").
     "seed001": {"pairing": "all-pairs", "angle_deg": 90.0, "angle_mode": "fixed"},
     # The family that agrees best with the pad ground truth (docs/tuning.md, "Rule families against
-    # the pad truth"): the wrench LP with soft fingers of torsion 2 mm decides (force *and* torque,
-    # bounded by finger_force); Rule 2 refuses pairs under 60° and a widest pair outside Coulomb's
+    # the pad truth"): the wrench LP with soft fingers decides (force *and* torque,
+    # bounded by finger_force; γ 5 mm: the best of 2, 5 and 10 mm on both candidate sets of the
+    # study); Rule 2 refuses pairs under 60° and a widest pair outside Coulomb's
     # wedge condition (the LP alone would accept a squeeze that pushes the object out, having no
     # disturbance to resist). An LP per judgement (~1–2 ms):
     # for offline evaluation (`vgrasp grasps`, `rules check`), not the frame loop.
     "pad-truth": {"pairing": "opposition", "angle_deg": 60.0, "angle_mode": "coulomb", "wrench": True,
-                  "wrench_torsion_m": 0.002},
+                  "wrench_torsion_m": 0.005},
 }
 
 
