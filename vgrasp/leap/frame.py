@@ -50,10 +50,11 @@ class FrameError(ValueError):
         self.reason = reason
 
 
-def _raw(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as a float array of ``shape`` (finiteness not checked yet)."""
+def _raw(name: str, value, shape: tuple[int, ...], copy: bool = True) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (finiteness not checked yet); with ``copy`` False,
+    ``value`` itself when it is one already."""
     try:
-        a = np.array(value, dtype=float)
+        a = np.array(value, dtype=float) if copy else np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise FrameError("bad_shape", f"{name} must be numbers of shape {shape}, got {value!r:.80}") from exc
     if a.shape != shape:
@@ -154,20 +155,25 @@ class HandFrame:
             raise FrameError("bad_shape", f"hand id must be an integer, got {self.hand_id!r:.40}") from exc
         set_ = object.__setattr__
         set_(self, "hand_id", hid)
-        # the five main arrays: one copy each, then one finiteness check for all of them
-        main = [_raw(name, getattr(self, name), shape) for name, shape in _MAIN_FIELDS]
-        position, normal, direction, velocity, joints = main
+        # the five main arrays as floats of their shapes, then one copy of all of them (the frame's
+        # own, read-only: the fields are views of it) and one finiteness check
+        main = [_raw(name, getattr(self, name), shape, copy=False) for name, shape in _MAIN_FIELDS]
+        flat = np.concatenate((main[0], main[1], main[2], main[3], main[4].reshape(60)))
         # a sum is finite iff every term is (unless finite values overflow it: then look closer)
-        if not math.isfinite(np.concatenate((position, normal, direction, velocity, joints.reshape(60))).sum()):
+        if not math.isfinite(flat.sum()):
             for (name, _), a in zip(_MAIN_FIELDS, main):
                 if not np.isfinite(a).all():
                     raise FrameError("non_finite", f"{name} has non-finite values")
-        normal = _unit("palm_normal", normal)
-        direction = _unit("palm_direction", direction)
-        for name, value in (("palm_position", position), ("palm_normal", normal), ("palm_direction", direction),
-                            ("palm_velocity", velocity), ("joints", joints)):
-            value.setflags(write=False)
-            set_(self, name, value)
+        flat.setflags(write=False)
+        normal = _unit("palm_normal", flat[3:6])
+        direction = _unit("palm_direction", flat[6:9])
+        normal.setflags(write=False)
+        direction.setflags(write=False)
+        set_(self, "palm_position", flat[0:3])
+        set_(self, "palm_normal", normal)
+        set_(self, "palm_direction", direction)
+        set_(self, "palm_velocity", flat[9:12])
+        set_(self, "joints", flat[12:].reshape(5, 4, 3))
         if self.carp is not None:
             set_(self, "carp", _array("carp", self.carp, (5, 3)))
         if self.bases is not None:
@@ -259,7 +265,7 @@ class Frame:
             t = float(self.timestamp)
         except (TypeError, ValueError) as exc:
             raise FrameError("malformed", f"timestamp must be a number, got {self.timestamp!r:.40}") from exc
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise FrameError("non_finite", "timestamp is not finite")
         object.__setattr__(self, "timestamp", t)
         object.__setattr__(self, "hands", tuple(self.hands))

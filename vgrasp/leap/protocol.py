@@ -78,6 +78,19 @@ _NUMBER_TYPES = frozenset((float, int))
 _IS_THREE = (3).__eq__
 
 
+def _rows_ok(rows: list) -> bool:
+    """Whether every row is three finite JSON numbers: one pass at C speed over the flattened rows
+    (their lengths, the set of their value types, the finiteness of their sum, which is finite iff
+    every value is unless it overflows; an overflow only sends the rows to the slow check)."""
+    try:
+        if all(map(_IS_THREE, map(len, rows))):
+            flat = list(chain.from_iterable(rows))
+            return _NUMBER_TYPES.issuperset(map(type, flat)) and math.isfinite(sum(flat))
+    except (TypeError, OverflowError):  # a row without a length, an integer beyond float range
+        pass
+    return False
+
+
 def triples(rows: list, names) -> list:
     """Check that every row is three finite JSON numbers, all rows in one pass; returns the rows.
 
@@ -86,13 +99,8 @@ def triples(rows: list, names) -> list:
     else — a wrong type or length, NaN, a huge value — goes through :func:`vec3` row by row, which
     names the first row that is wrong (``names``) or returns the row converted.
     """
-    try:
-        if all(map(_IS_THREE, map(len, rows))):
-            flat = list(chain.from_iterable(rows))
-            if _NUMBER_TYPES.issuperset(map(type, flat)) and math.isfinite(sum(flat)):
-                return rows
-    except (TypeError, OverflowError):  # a row without a length, an integer beyond float range
-        pass
+    if _rows_ok(rows):
+        return rows
     return [vec3(r, n) for r, n in zip(rows, names)]
 
 
@@ -110,6 +118,34 @@ def floats(value, shape: tuple[int, ...], what: str) -> list:
 def _optional_strength(hand: dict, key: str):
     v = hand.get(key)
     return None if v is None else number(v, key)
+
+
+def _fingers(by_type: dict, check_rows: bool) -> tuple[list, list, list, list]:
+    """Per finger (by type 0..4) its four joint rows (checked with :func:`triples` when
+    ``check_rows``), ``carpPosition``, ``bases`` and ``extended`` (each ``None`` when absent)."""
+    joints = []
+    carp = []
+    bases = []
+    extended = []
+    for t in range(5):
+        p = by_type[t]
+        bones = [p.get("mcpPosition"), p.get("pipPosition"), p.get("dipPosition")]
+        if None in bones:
+            raise FrameError("malformed", f"finger {t} lacks {_JOINT_KEYS[bones.index(None)]!r}")
+        tip_key = "btipPosition" if "btipPosition" in p else "tipPosition"
+        if tip_key not in p:
+            raise FrameError("malformed", f"finger {t} lacks 'tipPosition'")
+        bones.append(p[tip_key])
+        joints.append(triples(bones, (*_JOINT_KEYS, tip_key)) if check_rows else bones)
+        c = p.get("carpPosition")
+        carp.append(None if c is None else vec3(c, "carpPosition"))
+        b = p.get("bases")
+        bases.append(None if b is None else floats(b, (4, 3, 3), "bases"))
+        e = p.get("extended")
+        if e is not None and type(e) is not bool:
+            raise FrameError("bad_shape", f"extended must be true or false, got {show(e)}")
+        extended.append(e)
+    return joints, carp, bases, extended
 
 
 def parse_hand(hand, pointables: list) -> HandFrame:
@@ -139,36 +175,21 @@ def parse_hand(hand, pointables: list) -> HandFrame:
     if len(by_type) < 5:
         missing = [t for t in range(5) if t not in by_type]
         raise FrameError("missing_finger", f"hand {hand_id} lacks finger types {missing}")
-    joints = []
-    carp = []
-    bases = []
-    extended = []
-    for t in range(5):
-        p = by_type[t]
-        bones = []
-        for key in _JOINT_KEYS:
-            v = p.get(key)
-            if v is None:
-                raise FrameError("malformed", f"finger {t} lacks {key!r}")
-            bones.append(v)
-        tip_key = "btipPosition" if "btipPosition" in p else "tipPosition"
-        if tip_key not in p:
-            raise FrameError("malformed", f"finger {t} lacks 'tipPosition'")
-        bones.append(p[tip_key])
-        joints.append(triples(bones, (*_JOINT_KEYS, tip_key)))
-        c = p.get("carpPosition")
-        carp.append(None if c is None else vec3(c, "carpPosition"))
-        b = p.get("bases")
-        bases.append(None if b is None else floats(b, (4, 3, 3), "bases"))
-        e = p.get("extended")
-        if e is not None and type(e) is not bool:
-            raise FrameError("bad_shape", f"extended must be true or false, got {show(e)}")
-        extended.append(e)
     velocity = hand.get("palmVelocity")
+    palm = [hand["palmPosition"], hand["palmNormal"], hand["direction"], _NO_VELOCITY if velocity is None else velocity]
+    # the 24 rows (palm, then the fingers' joints) checked in one pass; only when that pass, or
+    # another check of the fingers, fails are the fingers walked again with each finger's rows
+    # checked in its turn, so the error raised is the first one in the fingers' order
+    try:
+        joints, carp, bases, extended = _fingers(by_type, False)
+        ok = _rows_ok(list(chain(palm, *joints)))
+    except FrameError:
+        ok = False
+    if not ok:
+        joints, carp, bases, extended = _fingers(by_type, True)
+        palm = triples(palm, _PALM_KEYS)
+    position, normal, direction, velocity = palm
     conf = hand.get("confidence")
-    position, normal, direction, velocity = triples(
-        [hand["palmPosition"], hand["palmNormal"], hand["direction"], _NO_VELOCITY if velocity is None else velocity],
-        _PALM_KEYS)
     return HandFrame.from_leap(
         side=side,
         hand_id=hand_id,

@@ -69,6 +69,8 @@ def rule2(
     angle_deg: float = 90.0,
     pairing: str = "all-pairs",
     widest_over_deg: float | None = None,
+    angle_mode: str = "fixed",
+    friction: float | None = None,
 ) -> Rule2Result:
     """Rule 2, contact normals (seed 001 §4.1 (2), docs/rules.md). Call only when Rule 1 passed.
 
@@ -80,6 +82,7 @@ def rule2(
     pairing : ``"all-pairs"`` — every pair > θ; ``"opposition"`` — every finger has a partner > θ
     widest_over_deg : when given (``angle_mode = "coulomb"``: θ_crit(μ)), the widest pair's angle
         must also be strictly greater than it
+    angle_mode, friction : recorded in the result (where θ came from, and the μ that set θ or θ_crit)
 
     Returns
     -------
@@ -109,7 +112,7 @@ def rule2(
             if d < least[j]:
                 least[j] = d
     if n < 2:
-        return Rule2Result(False, pairing, angle_deg, None, None, names, (), ())
+        return Rule2Result(False, pairing, angle_deg, None, None, names, (), (), angle_mode, friction)
     min_pair = acos_deg(mx)
     if pairing == "all-pairs":
         decisive = min_pair
@@ -120,14 +123,15 @@ def rule2(
         weakest = (names[k],)
     passed = angle_passes(decisive, angle_deg)
     if widest_over_deg is None:
-        return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest)
+        return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest,
+                           angle_mode, friction)
     widest = acos_deg(min(least))
     if passed and not angle_passes(widest, widest_over_deg):
         passed = False
         k = min(range(len(dots)), key=dots.__getitem__)
         weakest = _pair_names(names, k)
-    return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest,
-                       widest_angle_deg=widest, coulomb_angle_deg=float(widest_over_deg))
+    return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest, angle_mode,
+                       friction, widest_angle_deg=widest, coulomb_angle_deg=float(widest_over_deg))
 
 
 def _pair_names(names: tuple[str, ...], k: int) -> tuple[str, str]:
@@ -346,12 +350,11 @@ def evaluate(
         widest_over = friction_angle_deg(mu)
 
     r1 = rule1(codes, points, cfg.collinear_area)
+    r2_mu = None if mode == "fixed" else mu  # the record names μ when it set θ or θ_crit
     if r1.passed:
-        r2 = rule2(codes, normals, angle, cfg.pairing, widest_over)
+        r2 = rule2(codes, normals, angle, cfg.pairing, widest_over, mode, r2_mu)
     else:
-        r2 = Rule2Result(None, cfg.pairing, angle, coulomb_angle_deg=widest_over)
-    if mode != "fixed":
-        r2 = replace(r2, angle_mode=mode, friction=mu)
+        r2 = Rule2Result(None, cfg.pairing, angle, angle_mode=mode, friction=r2_mu, coulomb_angle_deg=widest_over)
     if r2.passed:
         ff = cfg.finger_force
         fs = [ff if f != f else f for f in forces]  # NaN (unknown) → finger_force
