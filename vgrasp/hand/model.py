@@ -189,7 +189,8 @@ class HandModel:
     def clamp(self, angles) -> np.ndarray:
         """Angles ``(5, 4)`` clipped to the joint limits (NaN stays NaN)."""
         st = self._stack
-        return np.clip(angles, st["lower"], st["upper"])
+        # the array method: np.clip's Python wrapper costs more than the clip (per-frame path)
+        return np.asarray(angles, dtype=float).clip(st["lower"], st["upper"])
 
     # -- kinematics ------------------------------------------------------------------------------
     def fk(self, angles) -> np.ndarray:
@@ -275,17 +276,19 @@ class HandModel:
                 hx, hz, hs = hx23, hz23, sqrt(s23)
             else:
                 hx, hz, hs = hx12, hz12, sqrt(s12)
-            # the flexion axis x' = (cos a, 0, −sin a) has a positive x component for |a| < 90°
-            a_hinge = atan2(hz, -hx) if hx < 0 else atan2(-hz, hx)
-            if bx_all is not None and hs < HINGE_MIN_SIN:
-                bx0, _, bx2 = bx_all[f]
-                a_direct = atan2(bx2, -bx0) if bx0 < 0 else atan2(-bx2, bx0)
-                cos_f1 = 1.0
+            # the abduction from the hinge, or directly (the device's proximal x axis, else the first
+            # bone's direction); only the one used is worked out
+            by_basis = bx_all is not None and hs < HINGE_MIN_SIN
+            cos_f1 = 1.0 if by_basis else sqrt((x1 * x1 + z1 * z1) / n1)
+            if (hs < HINGE_MIN_SIN and cos_f1 >= DIRECT_MIN_COS) or hs < HINGE_EPS:
+                if by_basis:
+                    bx0, _, bx2 = bx_all[f]
+                    a = atan2(bx2, -bx0) if bx0 < 0 else atan2(-bx2, bx0)
+                else:
+                    a = atan2(x1, z1)
             else:
-                a_direct = atan2(x1, z1)
-                cos_f1 = sqrt((x1 * x1 + z1 * z1) / n1)
-            use_direct = (hs < HINGE_MIN_SIN and cos_f1 >= DIRECT_MIN_COS) or hs < HINGE_EPS
-            a = a_direct if use_direct else a_hinge
+                # the flexion axis x' = (cos a, 0, −sin a) has a positive x component for |a| < 90°
+                a = atan2(hz, -hx) if hx < 0 else atan2(-hz, hx)
             sa, ca = sin(a), cos(a)
             # cumulative flexion of each bone about x' in the abducted frame: y' = e_y, z' = (sin a, 0, cos a)
             p1 = atan2(-y1, x1 * sa + z1 * ca)

@@ -70,6 +70,8 @@ def _array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+_sum = np.add.reduce  # the ufunc's own method: ndarray.sum's Python layers cost more than the sum
+
 #: The five arrays every hand has, in the order :meth:`HandFrame.from_leap` stacks them.
 _MAIN_FIELDS = (("palm_position", (3,)), ("palm_normal", (3,)), ("palm_direction", (3,)), ("palm_velocity", (3,)),
                 ("joints", (5, 4, 3)))
@@ -160,7 +162,7 @@ class HandFrame:
         main = [_raw(name, getattr(self, name), shape, copy=False) for name, shape in _MAIN_FIELDS]
         flat = np.concatenate((main[0], main[1], main[2], main[3], main[4].reshape(60)))
         # a sum is finite iff every term is (unless finite values overflow it: then look closer)
-        if not math.isfinite(flat.sum()):
+        if not math.isfinite(_sum(flat)):
             for (name, _), a in zip(_MAIN_FIELDS, main):
                 if not np.isfinite(a).all():
                     raise FrameError("non_finite", f"{name} has non-finite values")
@@ -220,9 +222,6 @@ class HandFrame:
         ``(5, 4, 3, 3)`` with rows = basis axes in Leap coordinates. Values are validated by the
         constructor; a field of the wrong shape is named here, before the conversion.
         """
-        fields = (("palm_position", palm_position_mm, (3,)), ("palm_normal", palm_normal, (3,)),
-                  ("palm_direction", palm_direction, (3,)), ("palm_velocity", palm_velocity_mm_s, (3,)),
-                  ("joints", joints_mm, (5, 4, 3)))
         # one stacked (24, 3) array: a single conversion for the whole hand (this runs for every hand)
         try:
             rows = np.array([palm_position_mm, palm_normal, palm_direction, palm_velocity_mm_s, *joints_mm[0],
@@ -230,6 +229,9 @@ class HandFrame:
         except (TypeError, ValueError, OverflowError, IndexError, KeyError):
             rows = None
         if rows is None or rows.shape != (24, 3) or len(joints_mm) != 5:
+            fields = (("palm_position", palm_position_mm, (3,)), ("palm_normal", palm_normal, (3,)),
+                      ("palm_direction", palm_direction, (3,)), ("palm_velocity", palm_velocity_mm_s, (3,)),
+                      ("joints", joints_mm, (5, 4, 3)))
             for name, value, shape in fields:  # name the field that is wrong
                 _raw(name, value, shape)
             raise FrameError("bad_shape", "hand fields have the wrong shape")  # pragma: no cover
