@@ -67,6 +67,8 @@ class Sim:
         mode = pybullet.GUI if gui else pybullet.DIRECT
         with silenced("stdout"):  # PyBullet's C code prints "argv[0]=" on connect: keep --json clean
             self.client = BulletClient(connection_mode=mode)
+        # bound once: BulletClient.__getattr__ builds a new functools.partial on every access
+        self._step_simulation = self.client.stepSimulation
         self._closed = False
         self._observers: list[Observer] = []
         self.reset()
@@ -112,7 +114,7 @@ class Sim:
     # -- stepping ------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics steps of ``config.timestep_s`` (each then seen by the observers)."""
-        step = self.client.stepSimulation
+        step = self._step_simulation
         dt = self.config.timestep_s
         if not self._observers:
             for _ in range(n):
