@@ -205,7 +205,7 @@ def _served_with_an_oversized_message(max_message_bytes: int):
 
 @pytest.mark.slow
 def test_an_oversized_message_is_refused_counted_and_the_session_goes_on():
-    """Issue 14: a message over the cap costs no more than the cap in memory (the websockets layer refuses it
+    """A message over the cap costs no more than the cap in memory (the websockets layer refuses it
     from its length), is counted as ``oversized`` and the client reconnects and reads on. Measured peak
     (tracemalloc, client and in-process server together): 1.58 MiB with the 1 MiB cap, 104 MiB when the cap
     is raised above the message (read whole, then refused as malformed)."""

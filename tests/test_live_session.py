@@ -93,7 +93,7 @@ def test_a_service_drop_is_reconnected_and_the_events_continue(plain, tmp_path):
 
 @pytest.mark.slow
 def test_an_oversized_message_is_refused_counted_and_the_session_goes_on(tmp_path):
-    """Issue 14: a 4 MiB message from the service (over the 1 MiB default cap) is refused unread, counted as
+    """A 4 MiB message from the service (over the 1 MiB default cap) is refused unread, counted as
     ``dropped["oversized"]``, the service reconnected, and the session judges the rest of the file."""
     path = recording("grab.json.lz")
     frames = read_recording(path).frames

@@ -149,7 +149,7 @@ def _run_two_hands(sim, sides=("right", "left"), **engine):
 
 
 def test_a_box_too_wide_for_one_hand_is_grasped_lifted_and_released_by_two(sim):
-    """Issue 14's target: a two-hand grasp of a 30 cm box attaches, lifts 10 cm and releases (scripted)."""
+    """The target: a two-hand grasp of a 30 cm box attaches, lifts 10 cm and releases (scripted)."""
     events, z, box = _run_two_hands(sim)
     kinds = [(e.kind, e.side) for e in events]
     assert ("attach", BOTH) in kinds and ("release", BOTH) in kinds, kinds

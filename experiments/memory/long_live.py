@@ -1,4 +1,4 @@
-"""Peak memory of a live session against its length (issue 14, docs/sessions.md "Long sessions in bounded memory").
+"""Peak memory of a live session against its length (docs/sessions.md "Long sessions in bounded memory").
 
 A local stand-in Leap service (:class:`vgrasp.leap.live.ReplayServer`, ``loop=True``) streams a shared
 recording over and over at ``--fps``; :func:`vgrasp.session.run_live` runs for each of the given numbers of

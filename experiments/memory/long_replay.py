@@ -1,4 +1,4 @@
-"""Peak memory of ``vgrasp replay`` against the length of an own-format recording (issue 14, docs/sessions.md).
+"""Peak memory of ``vgrasp replay`` against the length of an own-format recording (docs/sessions.md).
 
 Builds an own-format file of N frames by concatenating a shared recording with itself (each lap's timestamps
 shifted by the file's span plus one frame period, the hand id kept: one long track), then replays it in a
