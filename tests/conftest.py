@@ -10,8 +10,11 @@ RECORDINGS = sorted(RECORDINGS_DIR.glob("*.json*")) if RECORDINGS_DIR.is_dir() e
 
 
 def pytest_collection_modifyitems(items):
-    """Tests that start a Dask cluster or a browser are slow too (so ``-m "not slow"`` skips them)."""
+    """Tests that start a Dask cluster or a browser are slow too (so ``-m "not slow"`` skips them); a
+    test that takes the ``browser`` fixture is marked ``browser``."""
     for item in items:
+        if "browser" in getattr(item, "fixturenames", ()) and not item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.browser)
         if item.get_closest_marker("dask") or item.get_closest_marker("browser"):
             item.add_marker(pytest.mark.slow)
 

@@ -47,6 +47,7 @@ def test_bench_filters_measures_against_parsing():
     assert out["ratio"] == pytest.approx(out["filter_us"] / out["parse_us"])
 
 
+@pytest.mark.slow  # a served session
 def test_bench_view_times_the_feed_in_a_served_session():
     from vgrasp.bench.view import bench_view
 

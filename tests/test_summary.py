@@ -97,6 +97,7 @@ def test_streamed_file_without_a_valid_frame_is_one_clear_error(tmp_path):
         list(open_recording(path))
 
 
+@pytest.mark.slow  # writes and streams a long recording
 def test_streaming_holds_one_line_at_a_time(tmp_path):
     """Reading 3,000 frames as a stream peaks far below holding them (tracemalloc; measured ~0.05 vs ~13 MB)."""
     path = _own_file(tmp_path, "grab.json.lz", 3000)

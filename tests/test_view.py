@@ -311,6 +311,7 @@ def test_a_late_page_shows_the_latest_events_only_and_an_idle_page_draws_nothing
     assert idle == 0 and orbit > 0, (idle, orbit)
 
 
+@pytest.mark.slow  # a subprocess or a served session of several seconds
 def test_cli_prints_the_view_url_first_on_stderr(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "vgrasp", "replay", str(recording("pinch.json.lz")), "--scene",
                            "pinch_demo", "--view", "--json", "--export-html", str(tmp_path / "p.html")],
@@ -348,6 +349,7 @@ def _last_frame_no(port: int) -> int:
     return int(np.frombuffer(next(x for x in got if isinstance(x, bytes)), "<f4")[2])
 
 
+@pytest.mark.slow  # a subprocess or a served session of several seconds
 def test_replay_linger_keeps_serving_the_end_state_then_exits():
     import time
 
@@ -368,6 +370,7 @@ def test_replay_linger_keeps_serving_the_end_state_then_exits():
     assert last == doc["view"]["frames"] - 1  # the end state
 
 
+@pytest.mark.slow  # a subprocess or a served session of several seconds
 def test_on_a_terminal_replay_view_serves_until_ctrl_c():
     import os
     import pty
@@ -395,6 +398,7 @@ def test_on_a_terminal_replay_view_serves_until_ctrl_c():
         os.close(master)
 
 
+@pytest.mark.slow  # a subprocess or a served session of several seconds
 def test_demo_view_feeds_the_scripted_grasp(tmp_path):
     from vgrasp.demo import run_demo
 
