@@ -17,12 +17,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from vgrasp.config import GraspConfig, preset
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.objects.mesh import mass_properties
 from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.units import GRAVITY
+from vgrasp.validate.metrics import agreement
 from vgrasp.validate.physics_truth import TruthProtocol
 
 #: The families compared: the seed's literal rules; the opposition pairing at 90° and 80° in the
@@ -58,14 +61,9 @@ def protocol_loads(mass: float, protocol: TruthProtocol) -> list[tuple[float, fl
 
 
 def _metrics(pred: list[bool], truth: list[bool]) -> dict:
-    tp = sum(p and t for p, t in zip(pred, truth))
-    fp = sum(p and not t for p, t in zip(pred, truth))
-    fn = sum(t and not p for p, t in zip(pred, truth))
-    precision = tp / (tp + fp) if tp + fp else 0.0
-    recall = tp / (tp + fn) if tp + fn else 0.0
-    f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
-    return {"f1": f1, "precision": precision, "recall": recall, "accepted": tp + fp, "stable": tp + fn,
-            "candidates": len(pred)}
+    a = agreement(np.array(pred, dtype=bool), np.array(truth, dtype=bool))
+    return {"f1": float(a.f1[0]), "precision": float(a.precision[0]), "recall": float(a.recall[0]),
+            "accepted": int(a.tp[0] + a.fp[0]), "stable": int(a.tp[0] + a.fn[0]), "candidates": len(pred)}
 
 
 def families(run_dir: Path, loads: str = "gravity") -> dict:

@@ -342,8 +342,8 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
 
 def _row(s: dict, a, i: int) -> dict:
     return {"angle_deg": s["angle_deg"], "pairing": s["pairing"], "friction": s["friction"],
-            "finger_force": s["finger_force"], "angle_mode": s["angle_mode"], "f1": float(a.f1[i]), "precision": float(a.precision[i]),
-            "recall": float(a.recall[i]), "accuracy": float(a.accuracy[i]), "accepted": int(a.tp[i] + a.fp[i])}
+            "finger_force": s["finger_force"], "angle_mode": s["angle_mode"], "f1": float(a.f1[i]),
+            "precision": float(a.precision[i]), "recall": float(a.recall[i]), "accuracy": float(a.accuracy[i]), "accepted": int(a.tp[i] + a.fp[i])}
 
 
 def _metrics(a, i: int) -> dict:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from itertools import combinations, islice
 from typing import Sequence
 
 import numpy as np
@@ -129,19 +130,11 @@ def rule2(
     if passed and not angle_passes(widest, widest_over_deg):
         passed = False
         k = min(range(len(dots)), key=dots.__getitem__)
-        weakest = _pair_names(names, k)
+        i, j = next(islice(combinations(range(n), 2), k, None))  # the dots' order
+        weakest = (names[i], names[j])
     return Rule2Result(passed, pairing, angle_deg, decisive, min_pair, names, tuple(dots), weakest, angle_mode,
                        friction, widest_angle_deg=widest, coulomb_angle_deg=float(widest_over_deg))
 
-
-def _pair_names(names: tuple[str, ...], k: int) -> tuple[str, str]:
-    """The names of pair ``k`` in the order of ``itertools.combinations``."""
-    n = len(names)
-    for i in range(n - 1):
-        if k < n - 1 - i:
-            return (names[i], names[i + 1 + k])
-        k -= n - 1 - i
-    raise IndexError(k)
 
 
 def disturbance_force(
@@ -334,7 +327,8 @@ def evaluate(
     -----
     μ is the object's own friction, else the material override, else ``config.friction``; θ is the
     material override, else ``config.angle_deg``; in ``angle_mode = "friction"`` it is θ_crit(μ) =
-    180° − 2·atan(μ) of that μ; in ``"coulomb"`` the widest pair must also exceed θ_crit(μ). Unknown finger forces (NaN) are ``finger_force``.
+    180° − 2·atan(μ) of that μ; in ``"coulomb"`` the widest pair must also exceed θ_crit(μ). Unknown
+    finger forces (NaN) are ``finger_force``.
     """
     cfg = config or _DEFAULT_CONFIG
     fc = contacts if isinstance(contacts, FingerContacts) else aggregate_by_finger(contacts)
