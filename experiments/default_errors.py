@@ -35,7 +35,6 @@ import numpy as np
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.objects import ObjectGeometry, resolve_object
-from vgrasp.objects.mesh import mass_properties
 from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.rules.scalar import anti_disturbance, disturbance_force, widest_pair
 from vgrasp.validate.metrics import agreement
@@ -83,7 +82,7 @@ def classify(run_dir: Path, label: str = "material", cfg: GraspConfig | None = N
     coms = {}
     for name in sorted({r["object"] for r in recs}):
         spec = resolve_object(name)
-        coms[name] = tuple(mass_properties(ObjectGeometry.from_spec(spec).mesh, spec.material.density).com.tolist())
+        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
     rows = []
     for r in recs:
         t = r["truth"][label]

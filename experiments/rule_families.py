@@ -22,7 +22,6 @@ import numpy as np
 from vgrasp.config import TORQUE_SWING_M, GraspConfig, preset
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.objects import ObjectGeometry, resolve_object
-from vgrasp.objects.mesh import mass_properties
 from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.units import GRAVITY
 from vgrasp.validate.metrics import agreement
@@ -85,7 +84,7 @@ def families(run_dir: Path, loads: str = "gravity") -> dict:
     coms = {}
     for name in sorted({r["object"] for r in recs}):
         spec = resolve_object(name)
-        coms[name] = tuple(mass_properties(ObjectGeometry.from_spec(spec).mesh, spec.material.density).com.tolist())
+        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
     labels = sorted({k for r in recs for k in r["truth"]}, key=lambda k: (k != "material", k))
     protocol = TruthProtocol()
     out: dict = {"run": str(run_dir), "candidates": len(recs), "loads": loads, "families": {}}

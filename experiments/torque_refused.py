@@ -21,7 +21,6 @@ import numpy as np
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.objects import ObjectGeometry, resolve_object
-from vgrasp.objects.mesh import mass_properties
 from vgrasp.rules import ObjectProps, evaluate
 
 
@@ -36,7 +35,7 @@ def main(argv=None) -> int:
     coms = {}
     for name in sorted({r["object"] for r in recs}):
         spec = resolve_object(name)
-        coms[name] = tuple(mass_properties(ObjectGeometry.from_spec(spec).mesh, spec.material.density).com.tolist())
+        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
     base, torque = GraspConfig(), GraspConfig(torque=True)
     kept, refused = [], []
     for r in recs:
