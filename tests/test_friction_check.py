@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from vgrasp.cli import main
@@ -162,3 +163,56 @@ def test_torsion_cases_only_when_asked():
     torsion_rules(GraspConfig(), ABOVE * 0.4 * GRAVITY * 0.999 * d / 2.0, 4.0)
     with pytest.raises(NoBoundary):
         Case("torsion", "box", None, 0.4, 1.0, 1.001 * d)
+
+
+def test_the_cylinder_hull_has_a_facet_centred_under_each_pad():
+    # the pads press along x: a facet (two vertex columns at ±x_max) must face each, at the radius
+    from vgrasp.validate.friction_check import CYLINDER_FACETS, _cylinder_vertices
+
+    v = np.array(_cylinder_vertices(0.033, 0.12))
+    assert len(v) == 2 * CYLINDER_FACETS
+    for side in (1, -1):
+        x = side * v[:, 0]
+        face = v[np.isclose(x, x.max(), atol=1e-12)]
+        assert len(face) == 4 and x.max() == pytest.approx(0.033, abs=1e-12)
+        assert np.abs(face[:, 1]).max() == pytest.approx(0.033 * math.tan(math.pi / CYLINDER_FACETS))
+    # within R·(1/cos(π/N) − 1) of the round side
+    assert np.hypot(v[:, 0], v[:, 1]).max() - 0.033 < 5e-5
+    with pytest.raises(ValueError, match="even"):
+        _cylinder_vertices(0.033, 0.12, 63)
+
+
+@pytest.mark.slow
+def test_a_light_cylinder_under_a_hard_squeeze_holds_down_to_coulomb():
+    # the user range's hardest cylinder case (0.49 N weight, 2 × 10 N squeeze): on PyBullet's implicit
+    # cylinder the contact normals came out 0.4° and 0.7° off the pinch line, a 0.18 N sideways push,
+    # and the critical μ was 1.089 × m·g/ΣN; on the hull they are the pinch line's
+    case = Case("load", "cylinder", None, 0.05, 10.0)
+    theory = 0.05 * GRAVITY / 20.0
+    with CheckWorld(MODEL, case) as world:
+        held = world.run(1.03 * theory)
+        assert held.held
+        assert sum(held.pad_forces_n) == pytest.approx(20.0, rel=0.005)
+        normals = np.asarray(held.contacts.normals)
+        assert len(normals) == 2
+        assert np.degrees(np.arccos(np.abs(normals[:, 0]))).max() < 0.01
+        assert not world.run(0.97 * theory).held
+        # the implicit cylinder's mass properties: the solid cylinder's inertia
+        r, h = 0.033, 0.12
+        np.testing.assert_allclose(world.hull_inertia, [0.05 * (3 * r * r + h * h) / 12] * 2 + [0.05 * r * r / 2],
+                                   rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_steep_wedge_is_pressed_with_the_commanded_force():
+    # pinched at the wedge's width, the 40° faces are touched only after each pad retracts 3.2 mm,
+    # past its 3 mm travel: the wedge jammed between the pad joints' limits and the pads pressed
+    # 21.9 N for 1 N commanded. Held by friction, each face's normal force is F·cos α (the pad's
+    # force along the pinch line is N/cos α once friction carries N·tan α along the face)
+    alpha = math.radians(40.0)
+    case = Case("wedge", "prism", 40.0, 0.4, 1.0)
+    with CheckWorld(MODEL, case) as world:
+        held = world.run(1.03 * math.tan(alpha))
+        assert held.held
+        np.testing.assert_allclose(held.pad_forces_n, math.cos(alpha), rtol=0.01)
+        assert not world.run(0.97 * math.tan(alpha)).held

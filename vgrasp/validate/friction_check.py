@@ -1,11 +1,15 @@
 """The project's own hand on the two canonical Coulomb tests, and the rules judged on them.
 
 * ``load`` — the thumb and index pads squeeze a box, cylinder or sphere (the shipped primitive's
-  shape and width, built as an exact PyBullet primitive) with the commanded force; the support is
+  shape and width: PyBullet's exact box and sphere, and for the cylinder a 64-facet convex hull with
+  a facet centred under each pad, because PyBullet's implicit cylinder gets its contact normals up to
+  ~0.9° wrong at hand scale, :data:`CYLINDER_FACETS`) with the commanded force; the support is
   removed and gravity is the load: Coulomb says it holds iff μ ≥ μ_theory = m·g / ΣN, with ΣN
   the pads' *measured* normal forces.
 * ``wedge`` — the same pads squeeze a prism whose two faces lean by α (built in code), gravity
-  off: the squeeze itself pushes it out unless μ ≥ μ_theory = tan α.
+  off: the squeeze itself pushes it out unless μ ≥ μ_theory = tan α. The pinch is solved at the
+  width where the pad spheres touch the leaning faces (:func:`wedge_pinch_width`), so the pads
+  press mid-travel, not jammed at their joint limits.
 * ``torsion`` (only when asked) — the load test's primitive with its centre of mass moved by d
   (``offset_m``) off the pinch line, horizontally: the weight's torque m·g·d about the pinch line
   can only be resisted by the pads' torsional (spinning) friction, each contact resisting a moment
@@ -100,6 +104,21 @@ CENTRE = (0.0, 0.0, 1.0)
 WEDGE_WIDTH_M = 0.04
 WEDGE_DEPTH_M = 0.03
 WEDGE_HEIGHT_M = 0.03
+#: The load and torsion tests' cylinder is a convex hull, a prism of this many side facets with one
+#: facet centred on each pad (±x), not PyBullet's implicit GEOM_CYLINDER: on the implicit cylinder
+#: Bullet's GJK stops at an absolute tolerance and its sphere–cylinder normals come out 0.3–0.9° off
+#: radial at hand scale (0.38° for the 10.5 mm pad on the 33 mm cylinder, 5.6° at a tenth of that
+#: size, 0.05° at ten times; the same at any solver setting; docs/pybullet.md): at 10 N on a 0.05 kg
+#: cylinder a 0.18 N sideways push against a 0.49 N weight (critical μ 1.089 × Coulomb's). A sphere
+#: pad on a facet centre gets the facet's normal, which there is the cylinder's radial normal, to
+#: 0.001° (measured from 32 facets up). 64: the polygon lies within R·(1/cos(π/64) − 1) = 0.04 mm of
+#: the round side, and a facet spans ±1.6 mm about its pad.
+CYLINDER_FACETS = 64
+#: The collision margin of the check's convex hulls (the cylinder and the wedge), m. PyBullet pads a
+#: hull outward by its default margin (1 mm: a sphere 3 mm off a facet reads 2 mm), which widens the
+#: object by 2 mm and rounds its edges; 0 keeps a hull its vertices (the pad sphere carries its own
+#: margin, its radius).
+HULL_MARGIN_M = 0.0
 #: The pinch fit: random starts (seeded: same pinch every run) and the weight that makes the pad
 #: distance a constraint next to the unit-vector facing terms (1 mm off costs like 1 rad).
 #: Keep the pinch this far inside the joint limits: a finger held at a limit chatters between its
@@ -296,8 +315,33 @@ def _prism_vertices(alpha_deg: float) -> list[list[float]]:
     return out
 
 
+def wedge_pinch_width(model: HandModel, alpha_deg: float) -> float:
+    """The pinch width (pad surface to surface along the pinch line) at which the thumb and index pad
+    spheres, centred on the pad line, touch the faces of the wedge: WEDGE_WIDTH_M + (r_t + r_i)·(1/cos α
+    − 1). A sphere touching a face that leans by α has its centre r/cos α from the face along the pinch
+    line, not r. Pinched at WEDGE_WIDTH_M instead, each pad must retract r·(1/cos α − 1) to touch
+    (3.2 mm at 40°, past its 3 mm travel, ``PadConfig.retract_m``): the wedge then jams between the
+    pad joints' limits and the pads press 9–22 N for 1 N commanded (docs/physics_truth.md)."""
+    r = sum(f.radius for f in model.fingers[:2])
+    return WEDGE_WIDTH_M + r * (1.0 / math.cos(math.radians(alpha_deg)) - 1.0)
+
+
+def _cylinder_vertices(radius: float, height: float, facets: int = CYLINDER_FACETS) -> list[list[float]]:
+    """A prism of ``facets`` side facets about z whose facet centres lie at ``radius`` (the pads'
+    width is 2·radius, as on the round cylinder) and one facet centred on +x and one on −x
+    (``facets`` even): the pads, pressing along x, press at facet centres, where the facet's normal
+    is the cylinder's radial normal."""
+    if facets < 4 or facets % 2:
+        raise ValueError(f"the cylinder hull needs an even number of facets >= 4, got {facets}")
+    step = 2 * math.pi / facets
+    corner = radius / math.cos(step / 2)
+    return [[corner * math.cos(step * (k + 0.5)), corner * math.sin(step * (k + 0.5)), z]
+            for k in range(facets) for z in (-height / 2, height / 2)]
+
+
 def shape_of(case: Case) -> tuple[str, dict, float]:
-    """(PyBullet shape kind, its createCollisionShape arguments, width across the pads m)."""
+    """(PyBullet shape kind — "box", "sphere", "hull" for the cylinder, "mesh" for the wedge —, its
+    createCollisionShape arguments, width across the pads m: the wedge's at its pad line)."""
     if case.test == "wedge":
         return "mesh", {"shapeType": pybullet.GEOM_MESH, "vertices": _prism_vertices(case.alpha_deg)}, WEDGE_WIDTH_M
     spec = resolve_object(case.object)
@@ -306,10 +350,23 @@ def shape_of(case: Case) -> tuple[str, dict, float]:
     if case.object == "box":
         return "box", {"shapeType": pybullet.GEOM_BOX, "halfExtents": (ext / 2).tolist()}, float(ext[0])
     if case.object == "cylinder":  # axis vertical (z), the pads on its round side
-        rad = float(min(ext[0], ext[1]) / 2)
-        return "cylinder", {"shapeType": pybullet.GEOM_CYLINDER, "radius": rad, "height": float(ext[2])}, 2 * rad
+        rad, height = _cylinder_size(ext)
+        return "hull", {"shapeType": pybullet.GEOM_MESH, "vertices": _cylinder_vertices(rad, height)}, 2 * rad
     rad = float(ext.min() / 2)
     return "sphere", {"shapeType": pybullet.GEOM_SPHERE, "radius": rad}, 2 * rad
+
+
+def _cylinder_size(ext: np.ndarray) -> tuple[float, float]:
+    """(radius, height) m of the cylinder whose bounding box is ``ext`` (3,), its axis along z."""
+    return float(min(ext[0], ext[1]) / 2), float(ext[2])
+
+
+def implicit_cylinder(case: Case) -> dict:
+    """The createCollisionShape arguments of PyBullet's implicit cylinder of the case's size: what the
+    hull takes its mass properties from (:meth:`CheckWorld.cylinder_inertia`)."""
+    lo, hi = _bounds(resolve_object(case.object))
+    rad, height = _cylinder_size(hi - lo)
+    return {"shapeType": pybullet.GEOM_CYLINDER, "radius": rad, "height": height}
 
 
 def _bounds(spec: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -376,11 +433,14 @@ class CheckWorld:
                  pinch: Pinch | None = None):
         self.model, self.case = model, case
         self.config = config or FrictionCheckConfig()
-        kind, self.shape, width = shape_of(case)
+        self.kind, self.shape, width = shape_of(case)
+        if case.test == "wedge":
+            width = wedge_pinch_width(model, case.alpha_deg)
         self.pinch = pinch or solve_pinch(model, width)
         self.sim = Sim(SimConfig(timestep_s=self.config.timestep_s, solver_iterations=self.config.solver_iterations,
                                  gravity=0.0 if case.test == "wedge" else GRAVITY))
         self.palm_position, self.palm2world = pinch_to_world(self.pinch)
+        self.hull_inertia = self.cylinder_inertia() if self.kind == "hull" else None
         self.inertia_kgm2 = None
         if case.test == "torsion":
             self.lateral_mu = torsion_mu(case)
@@ -399,6 +459,21 @@ class CheckWorld:
     def __exit__(self, *exc):
         self.close()
 
+    def _frame(self) -> dict:
+        """The collision frame: for torsion the shape stays centred on the pinch line while its centre
+        of mass (the body's origin) moves off it by d."""
+        return {"collisionFramePosition": [0.0, -self.case.offset_m, 0.0]} if self.case.test == "torsion" else {}
+
+    def cylinder_inertia(self) -> list[float]:
+        """The principal inertia (3,) kg·m² PyBullet gives its implicit cylinder of the case's size and
+        collision frame: the hull replaces the cylinder's contact geometry, not its mass properties
+        (PyBullet would give a hull its bounding box's inertia)."""
+        c = self.sim.client
+        body = c.createMultiBody(self.case.mass_kg, c.createCollisionShape(**implicit_cylinder(self.case), **self._frame()))
+        inertia = [float(v) for v in c.getDynamicsInfo(body, -1)[2]]
+        c.removeBody(body)
+        return inertia
+
     def com(self) -> list[float]:
         """Where the object's centre of mass is put (world): :data:`CENTRE`, or for torsion
         ``offset_m`` beside it along world y (horizontal, across the pinch line along x)."""
@@ -410,16 +485,15 @@ class CheckWorld:
         sim, cfg = self.sim, self.config
         sim.reset()
         c = sim.client
-        if self.case.test == "torsion":
-            # the shape stays centred on the pinch line, its centre of mass moves off it by d
-            col = c.createCollisionShape(**self.shape, collisionFramePosition=[0.0, -self.case.offset_m, 0.0])
-            lateral, spinning = self.lateral_mu, float(mu)
-        else:
-            col = c.createCollisionShape(**self.shape)
-            lateral, spinning = float(mu), 0.0
+        col = c.createCollisionShape(**self.shape, **self._frame())
+        lateral, spinning = (self.lateral_mu, float(mu)) if self.case.test == "torsion" else (float(mu), 0.0)
         obj = c.createMultiBody(self.case.mass_kg, col, -1, basePosition=self.com())
         c.changeDynamics(obj, -1, lateralFriction=lateral, restitution=0.0, rollingFriction=0.0,
                          spinningFriction=spinning, linearDamping=0.0, angularDamping=0.0)
+        if self.shape["shapeType"] == pybullet.GEOM_MESH:
+            c.changeDynamics(obj, -1, collisionMargin=HULL_MARGIN_M)
+        if self.hull_inertia is not None:
+            c.changeDynamics(obj, -1, localInertiaDiagonal=self.hull_inertia)
         hcfg = HandBodyConfig(palm_max_force_n=cfg.palm_max_force_n, finger_max_torque_nm=cfg.finger_torque_nm)
         # a rigid hand at the pinch (fixed finger joints): the pads are the rig's only compliance
         # (with position motors the thumb chatters by ~0.03 rad under the squeeze and walks the
@@ -619,5 +693,5 @@ def friction_check(model: HandModel, cases, rules: GraspConfig | None = None,
 
 
 __all__ = ["ANGLE_MODES", "Case", "CheckWorld", "FrictionCheckConfig", "NoBoundary", "Pinch", "TESTS", "check_case",
-           "critical_mu", "default_cases", "friction_check", "pinch_to_world", "solve_pinch", "torsion_mu",
-           "torsion_rules"]
+           "critical_mu", "default_cases", "friction_check", "implicit_cylinder", "pinch_to_world", "solve_pinch",
+           "torsion_mu", "torsion_rules", "wedge_pinch_width"]
