@@ -89,7 +89,7 @@ TORSION_SLIDE_FACTOR = 4.0
 #: holds turns by ~0.001° (measured); with γ 1 % short of the boundary 1° is reached within 0.3 s.
 TORSION_SLIP_DEG = 1.0
 #: Torsion: how far the bisected γ may lie above m·g·d / 2N of the *commanded* N (γ / theory
-#: 0.993–1.013, docs/physics_truth.md; the pads' measured forces within 2 % of the command,
+#: 0.993–1.000, docs/physics_truth.md; the pads' measured forces within 2 % of the command,
 #: tests/test_friction_check.py): 5 %, rounded up.
 TORSION_BOUND_SLACK = 1.05
 #: The largest centre-of-mass offset a torsion case may take (m): beyond it the offset leaves the

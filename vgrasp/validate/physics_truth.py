@@ -64,7 +64,7 @@ from ..units import FINGERS, GRAVITY, mat_to_quat, quat_angle_deg
 #: patch of radius a (:data:`~vgrasp.config.PAD_CONTACT_RADIUS_M`) resists up to (2/3)·μ·N·a about
 #: its normal (:data:`~vgrasp.config.SOFT_FINGER_FACTOR`). The pad links get spinning friction (2/3)·a; PyBullet's pair coefficient is spinning_pad·μ_object
 #: + spinning_object·μ_hand with the object's spinning friction 0 (docs/pybullet.md), i.e. exactly
-#: (2/3)·a·μ — measured with ``vgrasp friction-check --test torsion``: bisected γ / theory 0.993–1.013.
+#: (2/3)·a·μ — measured with ``vgrasp friction-check --test torsion``: bisected γ / theory 0.993–1.000.
 PAD_SPINNING_M = SOFT_FINGER_FACTOR * PAD_CONTACT_RADIUS_M
 #: Force bound of the support constraint (N): far above any squeeze (5 fingers × ~10 N), so the
 #: object stays put while the fingers close.

@@ -1,0 +1,176 @@
+"""How far can rules on contacts alone get against the physics ground truth? Four extensions of the
+sweep's grid, each judged like the grid's pooled best (the best setting's F1 per physics-μ group).
+
+    python experiments/rule_ceiling.py RUN_DIR [--config experiments/sweeps/study_pads_soft.toml]
+
+RUN_DIR is a ``vgrasp sweep --out`` folder of that config (its ``candidates.jsonl``). Printed per
+physics-μ group (docs/tuning.md, "What rules on contacts reach"):
+
+* ``grid`` — the sweep's own grid (the number in its ``summary.json``);
+* ``grid × protocol loads`` — every setting must also resist each load the truth applies (gravity,
+  then gravity ∓ m·a of each shake along ±x, ±y, ±z; :func:`rule_families.protocol_loads`);
+* ``grid, μ as a ratio`` — the rules' μ a multiple (0.5–2) of each candidate's physics μ instead of
+  one absolute value for every material;
+* ``torque grid`` — the default rules with the scalar torque rule on, over θ, finger force, the
+  rules' μ (the physics μ or 0.4–0.6), the pad radius a and the swing allowance (240 settings, the
+  library's :func:`~vgrasp.rules.evaluate` per candidate);
+* ``static equilibrium`` — the truth's own premise as a linear feasibility problem (a model of this
+  experiment, not a library rule): every pad presses exactly the finger force along its inward
+  normal with friction inside its cone and soft-finger torsion (2/3)·μ·N·a; every resting contact
+  (force 0) and the palm push back as rigid supports with any normal force; can they balance the
+  weight at the contacts' current positions?
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import linprog
+
+from rule_families import protocol_loads
+from vgrasp.config import PAD_CONTACT_RADIUS_M, SOFT_FINGER_FACTOR, GraspConfig
+from vgrasp.geometry.closure import primitive_wrenches
+from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
+from vgrasp.objects import ObjectGeometry, resolve_object
+from vgrasp.rules import CandidateBatch, ObjectProps, SettingsGrid, evaluate, evaluate_settings
+from vgrasp.sweep import load_sweep_config
+from vgrasp.units import GRAVITY
+from vgrasp.validate.metrics import agreement
+from vgrasp.validate.physics_truth import TruthProtocol
+
+RATIOS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0)
+TORQUE_AXES = {"angle_deg": (30.0, 50.0, 60.0, 70.0, 80.0), "finger_force": (2.0, 5.0),
+               "friction": (None, 0.4, 0.5, 0.6), "torque_pad_radius_m": (0.005, 0.01, 0.015),
+               "torque_swing_m": (0.0, 0.01)}
+CONE_EDGES = 8
+
+
+def best(pred: np.ndarray, truth: np.ndarray) -> tuple[float, int]:
+    """(best F1, its column) of (C, S) verdicts."""
+    a = agreement(pred, truth)
+    i = int(np.nanargmax(a.f1))
+    return float(a.f1[i]), i
+
+
+def static_equilibrium(points, normals, forces, friction, load, com, pad_force) -> bool:
+    """Feasibility of the truth's premise at the contacts' current positions (module docstring)."""
+    p = np.asarray(points, float).reshape(-1, 3)
+    n_out = np.asarray(normals, float).reshape(-1, 3)
+    f = np.asarray(forces, float)
+    pad = ~(f == 0.0)
+    fp = np.where(np.isnan(f), pad_force, f)
+    scale = max(float(np.linalg.norm(p - com, axis=1).max()), 1e-6)
+    # every contact's friction-cone edge wrenches, one torque scale (the largest lever arm) for all
+    g_all = primitive_wrenches(p, n_out, friction, com, CONE_EDGES)
+    edges = [g_all[:, i * CONE_EDGES:(i + 1) * CONE_EDGES] for i in range(len(p))]
+    n_in = -n_out[pad]
+    normal_w = np.concatenate([n_in, np.cross(p[pad] - com, n_in) / scale], axis=1)  # (k, 6)
+    # rigid supports: the edges with free non-negative weights; pads: the fixed normal force's wrench,
+    # plus their edges' tangential parts μ·d_e with weights summing to at most N (so |t| ≤ μN), and
+    # torsion moments up to γ·N about the inward normal, γ = (2/3)·a·μ
+    cols = [edges[i] for i in np.nonzero(~pad)[0]] or [np.zeros((6, 0))]
+    k = int(pad.sum())
+    for j, i in enumerate(np.nonzero(pad)[0]):
+        cols.append(edges[i] - normal_w[j][:, None])
+    gamma = SOFT_FINGER_FACTOR * PAD_CONTACT_RADIUS_M * friction
+    for j in range(k):
+        t = np.concatenate([np.zeros(3), n_in[j] / scale])[:, None]
+        cols.append(np.concatenate([t, -t], axis=1))
+    a_eq = np.concatenate(cols, axis=1)
+    nv = a_eq.shape[1]
+    off = int((~pad).sum()) * CONE_EDGES
+    a_ub = np.zeros((2 * k, nv))
+    b_ub = np.zeros(2 * k)
+    for i in range(k):
+        a_ub[i, off + i * CONE_EDGES: off + (i + 1) * CONE_EDGES] = 1.0
+        b_ub[i] = fp[pad][i]
+        a_ub[k + i, off + k * CONE_EDGES + 2 * i: off + k * CONE_EDGES + 2 * i + 2] = 1.0
+        b_ub[k + i] = gamma * fp[pad][i]
+    fixed = (normal_w * fp[pad][:, None]).sum(axis=0) if k else np.zeros(6)
+    b_eq = -(fixed + np.concatenate([np.asarray(load, float), np.zeros(3)]))
+    if nv == 0:
+        return bool(np.allclose(b_eq, 0))
+    res = linprog(np.zeros(nv), A_ub=a_ub if k else None, b_ub=b_ub if k else None, A_eq=a_eq, b_eq=b_eq,
+                  bounds=[(0, None)] * nv, method="highs")
+    return res.status == 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--config", type=Path, default=Path(__file__).parent / "sweeps" / "study_pads_soft.toml")
+    a = ap.parse_args(argv)
+    src = a.run_dir / "candidates.jsonl"
+    if not src.is_file():
+        print(f"rule_ceiling: {src}: not found (run `vgrasp sweep CONFIG --out DIR` first)", file=sys.stderr)
+        return 2
+    cfg = load_sweep_config(a.config)
+    recs = [json.loads(line) for line in src.open()]
+    recs = [r for r in recs if r.get("contacts") and r.get("truth")]
+    fcs = [finger_contacts_from_dict(r["contacts"]) for r in recs]
+    coms = {n: ObjectGeometry.from_spec(resolve_object(n)).com for n in sorted({r["object"] for r in recs})}
+    grid = cfg.grid.settings()
+    weight = np.array([[0.0, 0.0, -r["mass"] * GRAVITY] for r in recs])
+    batch = CandidateBatch.from_finger_contacts(fcs, weight)
+    plain = evaluate_settings(batch, grid, cfg.grid.collinear_area).grasped
+    loads = [protocol_loads(r["mass"], TruthProtocol()) for r in recs]
+    with_loads = plain.copy()
+    for k in range(1, len(loads[0])):
+        b = CandidateBatch.from_finger_contacts(fcs, np.array([ld[k] for ld in loads]))
+        with_loads &= evaluate_settings(b, grid, cfg.grid.collinear_area).grasped
+    ratio_grid = SettingsGrid.product(cfg.grid.angle_deg, cfg.grid.pairing, RATIOS, cfg.grid.finger_force,
+                                      cfg.grid.angle_mode)
+    labels = list(recs[0]["truth"])
+    print(f"{len(recs)} candidates of {a.run_dir}; best F1 per physics-μ group")
+    print(f"{'family':24s} " + " ".join(f"{lb:>9s}" for lb in labels))
+    rows: dict[str, list[str]] = {k: [] for k in ("grid", "grid × protocol loads", "grid, μ as a ratio",
+                                                  "torque grid", "static equilibrium")}
+    for label in labels:
+        truth = np.array([r["truth"][label]["stable"] for r in recs], dtype=bool)
+        mus = np.array([r["truth"][label]["friction"] for r in recs])
+        rows["grid"].append(best(plain, truth)[0])
+        rows["grid × protocol loads"].append(best(with_loads, truth)[0])
+        by_ratio = np.zeros((len(recs), len(ratio_grid)), bool)
+        for mu in sorted(set(mus.tolist())):
+            sel = np.nonzero(mus == mu)[0]
+            sub = CandidateBatch(batch.mask[sel], batch.points[sel], batch.normals[sel], batch.forces[sel],
+                                 batch.disturbance[sel])
+            g = SettingsGrid(ratio_grid.angle_deg, ratio_grid.opposition, ratio_grid.friction * mu,
+                             ratio_grid.finger_force, ratio_grid.by_friction, ratio_grid.widest_friction)
+            by_ratio[sel] = evaluate_settings(sub, g, cfg.grid.collinear_area).grasped
+        rows["grid, μ as a ratio"].append(best(by_ratio, truth)[0])
+        cols = []
+        for vals in itertools.product(*TORQUE_AXES.values()):
+            s = dict(zip(TORQUE_AXES, vals))
+            rule_mu = s.pop("friction")
+            c = GraspConfig(torque=True, **s)
+            cols.append([evaluate(fc, ObjectProps(r["mass"], friction=mu if rule_mu is None else rule_mu,
+                                                  material=r["material"], com=tuple(coms[r["object"]].tolist())),
+                                  c).grasped for fc, r, mu in zip(fcs, recs, mus)])
+        rows["torque grid"].append(best(np.array(cols, dtype=bool).T, truth)[0])
+        eq = []
+        for r, mu in zip(recs, mus):
+            c = r["contacts"]
+            pts, nrm = list(c["points"]), list(c["normals"])
+            frc = [math.nan if v is None else v for v in c["forces"]]
+            if c["palm"]:
+                pts.append(c["palm"]["point"])
+                nrm.append(c["palm"]["normal"])
+                frc.append(0.0)
+            eq.append(len(c["fingers"]) >= 2 and static_equilibrium(
+                pts, nrm, frc, mu, (0.0, 0.0, -r["mass"] * GRAVITY), coms[r["object"]], GraspConfig().finger_force))
+        am = agreement(np.array(eq, dtype=bool)[:, None], truth)
+        rows["static equilibrium"].append(float(am.f1[0]))
+        rows.setdefault("static equilibrium P / R", []).append(f"{am.precision[0]:.2f}/{am.recall[0]:.2f}")
+    for k, v in rows.items():
+        print(f"{k:24s} " + " ".join(f"{x:>9.3f}" if isinstance(x, float) else f"{x:>9s}" for x in v))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
