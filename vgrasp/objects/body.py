@@ -71,7 +71,8 @@ class ObjectBody:
         return self.prepared.decomposed
 
     def metadata(self) -> dict:
-        """JSON-ready summary: name, material, mass, com, inertia, bounds, radius, decomposition."""
+        """JSON-ready summary: name, material, mass, com, inertia, bounds, radius, decomposition, and
+        how the mesh's surface was made (``surface``: ``"mesh"``, ``"union"`` or ``"bodies"``)."""
         p, m = self.prepared, self.spec.material
         return {
             "name": self.spec.name, "body_id": self.body_id, "material": m.name, "friction": m.friction,
@@ -79,6 +80,7 @@ class ObjectBody:
             "com": p.com.tolist(), "inertia": p.inertia.tolist(), "bounds": p.bounds.tolist(),
             "bounding_radius": p.bounding_radius, "decomposed": p.decomposed, "collision": p.method,
             "n_parts": p.n_parts, "repairs": list(p.repairs), "cache_key": p.key, "from_cache": p.from_cache,
+            "surface": p.surface, "surface_note": p.surface_note,
         }
 
     @cached_property

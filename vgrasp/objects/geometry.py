@@ -22,6 +22,10 @@ class ObjectGeometry:
         Object name.
     com
         (3,) m, centre of mass (uniform density) in the object frame.
+    surface
+        How the mesh was made (:data:`~vgrasp.objects.mesh.SURFACE_KINDS`): ``"mesh"`` (one body as
+        read), ``"union"`` (the outer surface of a hull set's union: no face inside the solid), or
+        ``"bodies"`` (a hull set whose union failed: faces inside the solid remain).
 
     The face normals (:attr:`face_normals`, (F, 3) unit) point out of the solid: the mesh is
     consistently wound with positive volume (checked by mesh processing).
@@ -30,18 +34,20 @@ class ObjectGeometry:
     mesh: trimesh.Trimesh
     name: str
     com: np.ndarray = field(repr=False)
+    surface: str = "mesh"
 
     @classmethod
     def from_spec(cls, spec: ObjectSpec) -> "ObjectGeometry":
         """Process the spec's mesh (read, scale, repair) without touching physics or the cache."""
-        mesh = process_mesh(spec.mesh, spec.scale).mesh
-        com = mass_properties(mesh, spec.material.density).com
-        return cls(mesh=mesh, name=spec.name, com=com)
+        processed = process_mesh(spec.mesh, spec.scale)
+        com = mass_properties(processed.mesh, spec.material.density).com
+        return cls(mesh=processed.mesh, name=spec.name, com=com, surface=processed.surface)
 
     @classmethod
     def from_prepared(cls, prepared) -> "ObjectGeometry":
         """The mesh stored in a cache entry (identical to what the physics body was built from)."""
-        return cls(mesh=prepared.mesh(), name=prepared.name, com=np.asarray(prepared.com, dtype=float))
+        return cls(mesh=prepared.mesh(), name=prepared.name, com=np.asarray(prepared.com, dtype=float),
+                   surface=prepared.surface)
 
     @property
     def vertices(self) -> np.ndarray:

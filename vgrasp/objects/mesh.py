@@ -1,8 +1,11 @@
-"""Mesh processing: read, scale, repair-or-refuse, mass properties, convexity and convex parts.
+"""Mesh processing: read, scale, repair-or-refuse, the outer surface of a hull set, mass properties,
+convexity and convex parts.
 
-Pure geometry (trimesh + numpy); no physics. Every mesh that leaves :func:`process_mesh` is closed
-(watertight), consistently wound with outward face normals, and encloses a positive volume, in the
-object frame (the mesh file's own frame, scaled).
+Pure geometry (trimesh + numpy, manifold3d for the union of a hull set); no physics. Every mesh that
+leaves :func:`process_mesh` is closed (watertight), consistently wound with outward face normals, and
+encloses a positive volume, in the object frame (the mesh file's own frame, scaled). A mesh of several
+connected bodies (a set of convex hulls, e.g. V-HACD's output) leaves it as the outer surface of their
+union (:func:`outer_surface`), so no face lies inside the solid.
 
 Note: this trimesh install has no ``rtree``, so nothing here uses trimesh's ray/proximity queries.
 """
@@ -27,6 +30,22 @@ CONVEX_VOLUME_RATIO = 0.99
 MIN_SOLID_RATIO = 1e-4
 #: Faces above which a warning is logged: hull/decomposition size costs physics time (docs/pybullet.md).
 LARGE_MESH_FACES = 50_000
+#: Seams narrower than this (m) between the bodies of a hull set are closed by the union: each convex
+#: body grows by half of it (its face planes move out by that) before the union, so the surface lies
+#: SEAM_GAP_M / 2 outside the hulls (a sharp corner up to GROWN_CORNER_CAP times that). Bodies that a
+#: decomposer meant to touch are left a few µm apart: over 329 pybullet_data hull sets (duck, teddy,
+#: objects/mug, every third random_urdfs) 1,658 of the 8,660 gaps between the exact union's pieces are
+#: below 20 µm, 26 lie in 20–50 µm, 6,761 are over 1 mm (docs/objects.md). Judgement call; part of
+#: the cache key through PIPELINE_VERSION.
+SEAM_GAP_M = 50e-6
+#: A grown hull's corner moves at most this many times the growth (SEAM_GAP_M / 2): moving the face
+#: planes moves a sharp corner further (by the growth over the sine of its half angle); over 1,114
+#: pybullet_data hulls the median hull's farthest corner moves 1.7 ×, 61 hulls have one beyond 4 ×,
+#: the worst 70 × (1.75 mm). Beyond the cap the corner is bevelled. Judgement call.
+GROWN_CORNER_CAP = 4.0
+#: How the processed mesh's surface was made: one body as read; the outer surface of the union of
+#: several bodies; the bodies as they are, faces inside the solid included (the union failed).
+SURFACE_KINDS = ("mesh", "union", "bodies")
 
 
 @dataclass(frozen=True)
@@ -38,10 +57,28 @@ class ProcessedMesh:
     repairs
         What was changed to make it closed, e.g. ``("merged 24 duplicate vertices", "filled 1 hole")``;
         empty when the file was already clean.
+    bodies
+        The repaired mesh before the union: the closed bodies as they were read (the convex parts of a
+        hull set); ``None`` when it is ``mesh`` itself (one body, or the union failed).
+    surface
+        One of :data:`SURFACE_KINDS`: ``"mesh"`` (one body), ``"union"`` (the outer surface of
+        several bodies), ``"bodies"`` (several bodies whose union failed: faces inside the solid
+        remain; ``surface_note`` says why).
+    surface_note
+        Why the union failed, else ``""``.
     """
 
     mesh: trimesh.Trimesh
     repairs: tuple[str, ...]
+    bodies: trimesh.Trimesh | None = None
+    surface: str = "mesh"
+    surface_note: str = ""
+
+    @property
+    def parts_mesh(self) -> trimesh.Trimesh:
+        """The closed bodies before the union (``mesh`` when there was none): what collision parts are
+        made of."""
+        return self.mesh if self.bodies is None else self.bodies
 
 
 @dataclass(frozen=True)
@@ -255,7 +292,19 @@ def repair_mesh(mesh: trimesh.Trimesh, label: str) -> ProcessedMesh:
 
 
 def process_mesh(path, scale=(1.0, 1.0, 1.0)) -> ProcessedMesh:
-    """Read ``path``, apply the (3,) ``scale``, repair or refuse (see :func:`repair_mesh`)."""
+    """Read ``path``, apply the (3,) ``scale``, repair or refuse (see :func:`repair_mesh`); a mesh of
+    several bodies becomes the outer surface of their union (:func:`outer_surface`)."""
+    repaired = _repaired(path, scale)
+    mesh, surface, note = outer_surface(repaired.mesh)
+    if surface == "bodies":
+        log.warning("%s: %s; its geometry keeps the faces inside the solid", path, note)
+    if surface == "mesh":
+        return repaired
+    bodies = repaired.mesh if surface == "union" else None
+    return ProcessedMesh(mesh, repaired.repairs, bodies=bodies, surface=surface, surface_note=note)
+
+
+def _repaired(path, scale) -> ProcessedMesh:
     mesh = read_mesh(path)
     t = scale_matrix(scale)
     mesh.apply_transform(t)
@@ -279,12 +328,82 @@ def process_mesh(path, scale=(1.0, 1.0, 1.0)) -> ProcessedMesh:
     return ProcessedMesh(merged, tuple(repairs))
 
 
+# -- the outer surface of a hull set --------------------------------------------------------------
+def _unit_ball() -> np.ndarray:
+    """(12, 3) vertices of an icosahedron of circumradius 1 (a ball's stand-in for hull growth)."""
+    return np.asarray(trimesh.creation.icosahedron().vertices, dtype=float)
+
+
+def _grown_hull(manifold3d, vertices: np.ndarray, grow: float):
+    """The convex hull of ``vertices`` (V, 3) with every face plane moved ``grow`` (m) outward, as a
+    manifold3d ``Manifold``: faces keep their normals and edges stay sharp (an edge contact takes the
+    normal of one of its faces, as on any other mesh). A corner that would move more than
+    :data:`GROWN_CORNER_CAP` × ``grow`` is bevelled there (cut by the hull grown by a ball of that
+    radius). Where qhull refuses the planes (a degenerate hull), the hull grown by a ball of radius
+    ``grow`` (its Minkowski sum with an icosahedron) instead."""
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    ball = _unit_ball()
+    try:
+        planes = ConvexHull(vertices).equations.copy()  # n·x + d ≤ 0 inside, unit n
+        planes[:, 3] -= grow
+        cap = ConvexHull((vertices[:, None, :] + GROWN_CORNER_CAP * grow * ball[None]).reshape(-1, 3)).equations
+        corners = HalfspaceIntersection(np.vstack([planes, cap]), vertices.mean(axis=0)).intersections
+    except Exception:  # qhull's errors (flat or degenerate point sets) have no common public type
+        corners = (vertices[:, None, :] + grow * ball[None]).reshape(-1, 3)
+    return manifold3d.Manifold.hull_points(corners)
+
+
+def outer_surface(mesh: trimesh.Trimesh, seam_gap: float = SEAM_GAP_M) -> tuple[trimesh.Trimesh, str, str]:
+    """The outer surface of a closed mesh's connected bodies: ``(mesh, surface, note)``.
+
+    One body: ``(mesh, "mesh", "")``, the same object, untouched. Several bodies: the boolean union
+    with manifold3d (exact and robust on closed meshes; PyPI ``manifold3d``), after each convex body
+    (volume ≥ :data:`CONVEX_VOLUME_RATIO` × its hull's, what it collides as) is replaced by its hull
+    grown by ``seam_gap / 2`` (:func:`_grown_hull`) so that seams narrower than ``seam_gap`` close; a
+    body that is not convex enters as it is. Returns ``(union, "union", "")``. Never raises: when
+    manifold3d is missing or the union is refused or not a closed outward-wound solid, returns
+    ``(mesh, "bodies", why)``.
+    """
+    bodies = mesh.split(only_watertight=False)
+    if len(bodies) < 2:
+        return mesh, "mesh", ""
+    try:
+        import manifold3d
+    except ImportError:
+        return mesh, "bodies", f"{len(bodies)} bodies and no manifold3d to unite them"
+    try:
+        grow = 0.5 * float(seam_gap)
+        parts = []
+        for b in bodies:
+            hull = b.convex_hull
+            if b.volume >= CONVEX_VOLUME_RATIO * hull.volume:
+                part = _grown_hull(manifold3d, np.asarray(hull.vertices, dtype=float), grow)
+            else:
+                part = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=np.asarray(b.vertices, dtype=float),
+                                                             tri_verts=np.asarray(b.faces, dtype=np.uint64)))
+            if part.status() != manifold3d.Error.NoError:
+                return mesh, "bodies", f"union of {len(bodies)} bodies refused: a body is {part.status()}"
+            parts.append(part)
+        union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+        if union.status() != manifold3d.Error.NoError:
+            return mesh, "bodies", f"union of {len(bodies)} bodies failed: {union.status()}"
+        out = union.to_mesh64()
+        result = trimesh.Trimesh(np.asarray(out.vert_properties, dtype=float)[:, :3],
+                                 np.asarray(out.tri_verts, dtype=np.int64), process=False)
+    except Exception as exc:  # a native library's failure must not stop the object from loading
+        return mesh, "bodies", f"union of {len(bodies)} bodies failed ({type(exc).__name__}: {exc})"
+    if not (len(result.faces) >= 4 and result.is_watertight and result.is_winding_consistent and result.volume > 0):
+        return mesh, "bodies", f"the union of {len(bodies)} bodies is not a closed outward-wound solid"
+    return result, "union", ""
+
+
 # -- mass properties ------------------------------------------------------------------------------
 def mass_properties(mesh: trimesh.Trimesh, density: float) -> MassProperties:
     """Volume, mass, COM and inertia of a closed mesh of uniform ``density`` (kg/m³).
 
-    For a mesh made of several overlapping closed parts (a set of convex hulls), the volume is the
-    sum of the parts', so overlaps count twice.
+    For a mesh made of several overlapping closed parts the volume is the sum of the parts', so
+    overlaps count twice; :func:`process_mesh` hands out the union of such parts instead.
     """
     props = trimesh.triangles.mass_properties(mesh.triangles, density=density)
     volume = float(props.volume)

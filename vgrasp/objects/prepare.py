@@ -6,8 +6,12 @@ Collision parts, in order of preference:
 1. ``hull`` — the mesh is convex (volume ≥ ``convex_ratio`` × hull volume): its convex hull.
 2. ``parts-file`` — the spec names a ``collision`` file: its groups (OBJ ``o``/``g``) or connected
    bodies (other formats), each replaced by its hull. The shipped concave objects use this.
-3. ``mesh-parts`` — the mesh already is a set of closed convex bodies (pybullet_data's VHACD outputs).
+3. ``mesh-parts`` — the mesh already is a set of closed convex bodies (pybullet_data's VHACD outputs):
+   the bodies as read, before :func:`~vgrasp.objects.mesh.process_mesh` unites them.
 4. ``vhacd`` — PyBullet's V-HACD (needs a Sim; see :mod:`vgrasp.objects.decompose`).
+
+Mass properties, bounds, the geometry (``mesh.npz``) and the visual come from the processed mesh:
+for a hull set the outer surface of the union, whose volume counts an overlap once.
 
 COM handling: the URDF link frame is the mesh frame; the ``<inertial>`` origin is placed at the COM,
 rotated onto the principal axes, with a diagonal inertia. PyBullet's base pose is that inertial
@@ -31,7 +35,8 @@ from .spec import ObjectSpec
 from .urdf import object_urdf
 
 #: Bumped whenever the pipeline's output for the same inputs changes (part of the cache key).
-PIPELINE_VERSION = 1
+#: 2: a mesh of several bodies is the outer surface of their union (mass, geometry, visual).
+PIPELINE_VERSION = 2
 #: Collision parts whose bounding box differs from the mesh's by more than this share of the mesh's
 #: size are refused: usually a collision file at the wrong scale or in another frame.
 PARTS_BOUNDS_TOL = 0.1
@@ -52,7 +57,9 @@ class PreparedObject:
     mass (kg), volume (m³), com (3,) m and inertia (3, 3) kg·m² about the COM in object axes,
     bounds (2, 3) m object-frame AABB, bounding_radius (m) = max distance of a vertex from the COM,
     method (how collision parts were made, see module doc), n_parts, decomposed (more than a hull),
-    repairs (what mesh repair changed), from_cache (this call found the entry already built).
+    repairs (what mesh repair changed), from_cache (this call found the entry already built),
+    surface and surface_note (:class:`~vgrasp.objects.mesh.ProcessedMesh`: ``"mesh"``, ``"union"``,
+    or ``"bodies"`` with why the union failed).
     """
 
     name: str
@@ -72,6 +79,8 @@ class PreparedObject:
     convexity: float
     repairs: tuple[str, ...]
     from_cache: bool = field(default=False)
+    surface: str = "mesh"
+    surface_note: str = ""
 
     @property
     def urdf(self) -> Path:
@@ -93,7 +102,7 @@ class PreparedObject:
             "principal_moments": self.principal_moments.tolist(), "principal_axes": self.principal_axes.tolist(),
             "bounds": self.bounds.tolist(), "bounding_radius": self.bounding_radius, "method": self.method,
             "n_parts": self.n_parts, "n_faces": self.n_faces, "convexity": self.convexity,
-            "repairs": list(self.repairs),
+            "repairs": list(self.repairs), "surface": self.surface, "surface_note": self.surface_note,
         }
 
     @classmethod
@@ -105,18 +114,22 @@ class PreparedObject:
                    principal_axes=a(meta["principal_axes"], float), bounds=a(meta["bounds"], float),
                    bounding_radius=float(meta["bounding_radius"]), method=meta["method"],
                    n_parts=int(meta["n_parts"]), n_faces=int(meta["n_faces"]),
-                   convexity=float(meta["convexity"]), repairs=tuple(meta["repairs"]), from_cache=from_cache)
+                   convexity=float(meta["convexity"]), repairs=tuple(meta["repairs"]), from_cache=from_cache,
+                   surface=str(meta.get("surface", "mesh")), surface_note=str(meta.get("surface_note", "")))
 
 
 def content_key(spec: ObjectSpec, config: DecompositionConfig) -> str:
     """Hash of everything that determines the entry: mesh (and collision) file bytes, scale,
-    material, decomposition parameters, visual mesh path, pipeline version. Not the name or notes."""
+    material, decomposition parameters, visual mesh path, pipeline version, and the version of
+    manifold3d (which unites a hull set; ``none`` when it is missing, so installing it rebuilds the
+    entry). Not the name or notes."""
     h = hashlib.sha256()
 
     def add(tag: str, data: bytes) -> None:
         h.update(tag.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
 
     add("version", str(PIPELINE_VERSION).encode())
+    add("union", _union_engine().encode())
     try:
         add("mesh", spec.mesh.read_bytes())
         add("collision", spec.collision.read_bytes() if spec.collision else b"")
@@ -128,6 +141,20 @@ def content_key(spec: ObjectSpec, config: DecompositionConfig) -> str:
     add("material", repr(spec.material.key()).encode())
     add("decomposition", repr(config.key()).encode())
     return h.hexdigest()[:32]
+
+
+def _union_engine() -> str:
+    """``"manifold3d <version>"``, or ``"none"`` when it cannot be imported (as mesh processing sees it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        import manifold3d  # noqa: F401
+    except ImportError:
+        return "none"
+    try:
+        return f"manifold3d {version('manifold3d')}"
+    except PackageNotFoundError:  # importable but not installed as a distribution (a source tree)
+        return "manifold3d"
 
 
 def _read_collision_parts(spec: ObjectSpec) -> list[trimesh.Trimesh]:
@@ -193,7 +220,7 @@ def prepare_object(spec: ObjectSpec, *, sim=None, cache_dir=None,
             _check_parts_bounds(parts, mesh, str(spec.collision))
         elif ratio >= config.convex_ratio:
             parts, method = [mesh.convex_hull], "hull"
-        elif (bodies := convex_bodies(mesh, config.convex_ratio)) is not None:
+        elif (bodies := convex_bodies(processed.parts_mesh, config.convex_ratio)) is not None:
             parts, method = bodies, "mesh-parts"
         else:
             if sim is None:
@@ -206,6 +233,7 @@ def prepare_object(spec: ObjectSpec, *, sim=None, cache_dir=None,
             inertia=props.inertia, principal_moments=props.principal_moments, principal_axes=props.principal_axes,
             bounds=np.asarray(mesh.bounds, dtype=float), bounding_radius=radius, method=method,
             n_parts=len(parts), n_faces=len(mesh.faces), convexity=ratio, repairs=processed.repairs,
+            surface=processed.surface, surface_note=processed.surface_note,
         )
         write_obj(tmp / "visual.obj", [mesh])
         write_obj(tmp / "collision.obj", parts)
