@@ -29,6 +29,7 @@ def test_json_contract_and_consistency(sphere_run):
     obj, out = sphere_run
     assert CONTRACT <= set(obj)
     assert obj["object"] == "sphere"
+    assert obj["surface"] == "mesh"  # one body: the mesh as read (docs/objects.md, hull sets)
     recs = [json.loads(line) for line in (out / "candidates.jsonl").read_text().splitlines()]
     assert len(recs) == obj["candidates"] > 0
     assert obj["accepted"] == sum(r["accepted"] for r in recs)

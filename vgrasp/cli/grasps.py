@@ -140,7 +140,7 @@ def run(args) -> int:
         summary.update({"stable": int(st.sum()), "force_closure_stable": int((st & closure).sum()),
                         "agreement": float(np.mean(acc == st)) if len(records) else 0.0,
                         "precision": float(a.precision[0]), "recall": float(a.recall[0]), "f1": float(a.f1[0])})
-    summary.update({"material": obj.material, "mass_kg": obj.mass, "tried": len(items),
+    summary.update({"material": obj.material, "mass_kg": obj.mass, "surface": obj.geometry.surface, "tried": len(items),
                     "rules": {"angle_deg": cfg.material_values(obj.material)[0], "pairing": cfg.pairing,
                               "friction": cfg.material_values(obj.material)[1], "finger_force": cfg.finger_force},
                     "physics_friction": obj.physics_friction(label), "seed": args.seed})
@@ -165,7 +165,8 @@ def run(args) -> int:
     if args.json:
         print_json(summary)
         return 0
-    print(f"{obj.spec.name} ({obj.material}, {obj.mass * 1000:.0f} g): {summary['candidates']} candidates "
+    surface = "" if obj.geometry.surface == "mesh" else f", surface: {obj.geometry.surface} (docs/objects.md)"
+    print(f"{obj.spec.name} ({obj.material}, {obj.mass * 1000:.0f} g{surface}): {summary['candidates']} candidates "
           f"of {len(items)} tried, {summary['accepted']} accepted by the rules"
           + f", {summary['force_closure']} force-closure"
           + ("" if args.no_physics else
