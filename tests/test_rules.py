@@ -286,11 +286,15 @@ def test_the_torque_rule_is_not_judged_after_a_failure_and_says_why():
     assert not any("torque rule" in s for s in evaluate(contacts, ObjectProps(2.0, friction=0.5)).reasons)
 
 
-def test_the_vectorised_rules_refuse_the_torque_rule_by_name():
+def test_the_vectorised_rules_take_the_torque_rule_and_refuse_the_wrench_lp_by_name():
     from vgrasp.rules import SettingsGrid
 
-    with pytest.raises(ValueError, match="torque = true"):
-        SettingsGrid.from_configs([GraspConfig(torque=True)])
+    g = SettingsGrid.from_configs([GraspConfig(torque=True, torque_pad_radius_m=0.01, torque_swing_m=0.02),
+                                   GraspConfig()])
+    assert g.setting(0)["torque"] and g.setting(0)["torque_pad_radius_m"] == 0.01
+    assert g.setting(0)["torque_swing_m"] == 0.02 and not g.setting(1)["torque"]
+    with pytest.raises(ValueError, match="wrench = true"):
+        SettingsGrid.from_configs([GraspConfig(wrench=True, torque=True)])
     with pytest.raises(ValueError, match="torque_pad_radius_m"):
         GraspConfig(torque_pad_radius_m=0.0)
 

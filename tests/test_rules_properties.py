@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from vgrasp.config import GraspConfig, friction_angle_deg
+from vgrasp.config import PAD_CONTACT_RADIUS_M, GraspConfig, friction_angle_deg
 from vgrasp.contacts import ContactSet, aggregate_by_finger
-from vgrasp.rules import CandidateBatch, ObjectProps, SettingsGrid, disturbance_force, evaluate, evaluate_settings
+from vgrasp.rules import (CandidateBatch, ObjectProps, SettingsGrid, disturbance_force, evaluate, evaluate_configs,
+                          evaluate_settings)
 
 AXES = np.concatenate([np.eye(3), -np.eye(3)])
 
@@ -177,10 +178,74 @@ def test_vectorised_settings_equal_scalar_evaluate(seed):
                 assert np.isclose(out.resist_n[c, s], e.anti_disturbance.resist_n, rtol=1e-9, atol=1e-12)
 
 
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_vectorised_torque_rule_equals_scalar(seed):
+    """The torque rule (docs/rules.md, "The torque rule") on every candidate × setting: random contact
+    sets (forces known or NaN), object coms or none (NaN row = the contacts' mean), μ, finger forces,
+    pad radii and swings — the verdicts equal :func:`evaluate`'s, the torque and capacity its record's."""
+    rng = np.random.default_rng(seed)
+    cands, masses, dists, coms = [], [], [], []
+    for c in range(25):
+        cs, mass, dist = random_case(int(rng.integers(2**32)), bool(rng.random() < 0.3))
+        cands.append(aggregate_by_finger(cs))
+        masses.append(mass)
+        dists.append(dist)
+        coms.append(rng.uniform(-0.06, 0.06, 3) if rng.random() < 0.7 else np.full(3, np.nan))
+    n = 16
+    grid = SettingsGrid(rng.uniform(20, 120, n), rng.random(n) < 0.5, rng.uniform(0, 1.2, n), rng.uniform(0.5, 10, n),
+                        False, False, rng.random(n) < 0.8, rng.uniform(0.001, 0.03, n),
+                        np.where(rng.random(n) < 0.4, 0.0, rng.uniform(0, 0.03, n)))
+    batch = CandidateBatch.from_finger_contacts(cands, np.array(dists), np.array(coms))
+    out = evaluate_settings(batch, grid)
+    for c, fc in enumerate(cands):
+        com = None if np.isnan(coms[c]).any() else tuple(coms[c])
+        for s in range(n):
+            cfg = GraspConfig(**{k: v for k, v in grid.setting(s).items()})
+            e = evaluate(fc, ObjectProps(masses[c], com=com), cfg, disturbance=dists[c])
+            assert out.grasped[c, s] == e.grasped and out.anti_disturbance[c, s] == bool(e.anti_disturbance.passed)
+            judged = e.torque is not None and e.torque.passed is not None
+            assert out.torque[c, s] == (judged and e.torque.passed)
+            if judged:
+                assert np.isclose(out.torque_nm[c], e.torque.torque_nm, rtol=1e-12, atol=1e-15)
+                assert np.isclose(out.torque_resist_nm[c, s], e.torque.resist_nm, rtol=1e-12, atol=1e-15)
+
+
+def test_torque_off_settings_reproduce_the_plain_grid():
+    rng = np.random.default_rng(7)
+    cands, dists, coms = [], [], []
+    for c in range(60):
+        cs, mass, dist = random_case(int(rng.integers(2**32)), False)
+        cands.append(aggregate_by_finger(cs))
+        dists.append(dist)
+        coms.append(rng.uniform(-0.06, 0.06, 3))
+    batch = CandidateBatch.from_finger_contacts(cands, np.array(dists), np.array(coms))
+    axes = ([60, 120], ["all-pairs", "opposition"], [0.3, 0.9], [2.0, 10.0])
+    plain = SettingsGrid.product(*axes, angle_modes=("fixed", "coulomb"))
+    both = SettingsGrid.product(*axes, angle_modes=("fixed", "coulomb"), torques=(False, True),
+                                torque_pad_radii_m=(0.005, 0.01), torque_swings_m=(0.0, 0.01))
+    assert len(both) == 5 * len(plain) and int(both.torque.sum()) == 4 * len(plain)  # torque off once, not ×4
+    off = ~both.torque
+    for name in ("angle_deg", "opposition", "friction", "finger_force", "by_friction", "widest_friction"):
+        assert np.array_equal(getattr(both, name)[off], getattr(plain, name))
+    assert np.all(both.torque_pad_radius_m[off] == PAD_CONTACT_RADIUS_M) and np.all(both.torque_swing_m[off] == 0)
+    v0, v1 = evaluate_settings(batch, plain), evaluate_settings(batch, both)
+    assert np.array_equal(v1.grasped[:, off], v0.grasped) and not v0.torque.any()
+    assert np.array_equal(v1.anti_disturbance[:, off], v0.anti_disturbance)
+    # the torque rule only removes grasps, and here it removes some
+    assert not (v1.grasped & ~v1.anti_disturbance).any() and (v1.anti_disturbance & ~v1.grasped).any()
+    # one config per setting gives the same verdicts; the wrench LP is still refused by name
+    cfgs = [GraspConfig(**both.setting(i)) for i in range(0, len(both), 7)]
+    assert np.array_equal(evaluate_configs(batch, cfgs).grasped, v1.grasped[:, ::7])
+    with pytest.raises(ValueError, match="wrench"):
+        SettingsGrid.from_configs([GraspConfig(wrench=True)])
+
+
 def test_settings_grid_product():
     g = SettingsGrid.product([60, 90], ["all-pairs", "opposition"], [0.3, 0.6, 0.9], [5.0])
     assert len(g) == 12 and g.setting(0) == {"angle_deg": 60.0, "pairing": "all-pairs", "friction": 0.3,
-                                             "finger_force": 5.0, "angle_mode": "fixed"}
+                                             "finger_force": 5.0, "angle_mode": "fixed", "torque": False,
+                                             "torque_pad_radius_m": PAD_CONTACT_RADIUS_M, "torque_swing_m": 0.0}
     assert int(g.opposition.sum()) == 6
     m = SettingsGrid.product([60, 90], ["opposition"], [0.3, 1.0], [5.0], angle_modes=("fixed", "friction"))
     assert len(m) == 8 and int(m.by_friction.sum()) == 4
