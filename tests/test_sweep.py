@@ -278,3 +278,71 @@ def test_summary_flags_star_and_pooled_print(serial_run, tmp_path, monkeypatch, 
     assert main(["sweep", str(d / "tiny.toml"), "--out", str(d / "out"), "--workers", "0", "--no-plots"]) == 0
     text = capsys.readouterr().out
     assert "pooled" in text and "             all:" in text and "         all@0.3:" in text
+
+
+def test_grid_sweeps_the_torque_rule_without_repeating_torque_off(tmp_path):
+    p = tmp_path / "t.toml"
+    base = 'name = "t"\nobjects = ["sphere"]\ncandidates = 1\n[grid]\nangle_deg = [90.0]\nfriction = [0.5]\n'
+    p.write_text(base + "torque = [false, true]\ntorque_pad_radius_m = [0.005, 0.01]\ntorque_swing_m = [0.0, 0.01]\n")
+    g = load_sweep_config(p).grid
+    s = g.settings()
+    # 2 pairings x 3 forces x (torque off once + on x 2 radii x 2 swings)
+    assert len(g) == len(s) == 6 * 5 and int(s.torque.sum()) == 24
+    assert {(s.setting(i)["torque_pad_radius_m"], s.setting(i)["torque_swing_m"]) for i in np.nonzero(s.torque)[0]} \
+        == {(0.005, 0.0), (0.005, 0.01), (0.01, 0.0), (0.01, 0.01)}
+    plain = load_sweep_config(_write(tmp_path, base)).grid
+    assert not plain.sweeps_torque and plain.torque == (False,) and len(plain.settings()) == 6
+    for bad in ("torque = [1]", "torque = [true, true]", "torque_pad_radius_m = [0.0]", "torque_swing_m = [-0.01]"):
+        with pytest.raises(InputError, match=bad.split(" ")[0]):
+            load_sweep_config(_write(tmp_path, base + bad + "\n"))
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "g.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.slow
+def test_analysis_sweeps_the_torque_rule(serial_run, tmp_path):
+    """A grid with torque = [false, true]: the torque-off settings score as the plain grid's, the best
+    setting and every row name the torque values, and the best is what the scalar engine (the
+    object's own com) scores."""
+    import csv
+    from dataclasses import replace
+
+    from vgrasp.objects import ObjectGeometry, resolve_object
+    from vgrasp.sweep import analyse, pooled_json, unbatch
+
+    cfg, res, texts, _ = serial_run
+    recs = unbatch([json.loads(t) for _, t in texts])  # the stored rows (the folder is reused by other tests)
+    grid = replace(cfg.grid, torque=(False, True), torque_pad_radius_m=(0.005, 0.02), torque_swing_m=(0.0, 0.01))
+    tcfg = replace(cfg, grid=grid)
+    a = analyse(tcfg, recs, tmp_path / "out", plots=True)
+    analyse(cfg, recs, tmp_path / "plain", plots=False)
+    assert a["settings"] == 5 * res.analysis["settings"] == len(grid)
+    for g, info in a["groups"].items():
+        b = info["best"]
+        assert {"torque", "torque_pad_radius_m", "torque_swing_m"} <= set(b) and b["f1"] >= \
+            res.analysis["groups"][g]["best"]["f1"]
+        # the plain grid's keys keep their values and order; the torque keys come after them
+        assert list(b)[:len(res.analysis["groups"][g]["best"])] == list(res.analysis["groups"][g]["best"])
+    for b in list(best_json(a).values()) + list(pooled_json(a).values()):
+        assert {"torque", "torque_pad_radius_m", "torque_swing_m"} <= set(b)
+    rows = list(csv.DictReader((tmp_path / "out" / "metrics.csv").open()))
+    old = list(csv.DictReader((tmp_path / "plain" / "metrics.csv").open()))
+    assert [r for r in rows if r["torque"] == "False"] == old
+    # the pooled best with the torque rule on, recomputed candidate by candidate by the scalar engine
+    on = [i for i in range(len(grid.settings())) if grid.settings().torque[i]]
+    f1 = np.array(a["groups"]["all"]["best"]["f1"])
+    s = grid.settings().setting(on[len(on) // 2])
+    live = [r for r in recs if r["candidate"] is not None]
+    coms = {n: tuple(ObjectGeometry.from_spec(resolve_object(n)).com) for n in {r["object"] for r in live}}
+    verdicts = [evaluate(finger_contacts_from_dict(r["contacts"]), ObjectProps(r["mass"], s["friction"],
+                                                                               com=coms[r["object"]]),
+                         GraspConfig(**s)).grasped for r in live]
+    m = agreement(np.array(verdicts), np.array([r["truth"]["material"]["stable"] for r in live]))
+    row = next(r for r in rows if r["group"] == "all" and all(
+        str(s[k]) == r[k] for k in ("angle_deg", "pairing", "friction", "finger_force", "angle_mode", "torque",
+                                    "torque_pad_radius_m", "torque_swing_m")))
+    assert int(row["tp"]) == int(m.tp[0]) and int(row["fp"]) == int(m.fp[0]) and float(row["f1"]) <= f1

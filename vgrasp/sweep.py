@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAIRINGS, GraspConfig
+from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAD_CONTACT_RADIUS_M, PAIRINGS, GraspConfig
 from .configio import Config, ConfigError, choice, choices, custom, integer, number, numbers, table, text
 from .contacts import FingerContacts
 from .geometry.candidates import CandidateConfig
@@ -84,6 +84,18 @@ def _physics_frictions(value, name: str) -> tuple:
     return tuple(out)
 
 
+def _flags(value, name: str) -> tuple[bool, ...]:
+    seq = (value,) if isinstance(value, bool) else tuple(value) if isinstance(value, (list, tuple)) else None
+    if not seq or any(not isinstance(v, bool) for v in seq) or len(set(seq)) != len(seq):
+        raise ConfigError(f"{name} must be a non-empty list of distinct true / false, got {value!r:.60}")
+    return seq
+
+
+#: The keys of a torque setting in the analysis (rows, ``best``), written only by a grid that sweeps
+#: the torque rule, so the outputs of a grid without it stay as they were.
+TORQUE_KEYS = ("torque", "torque_pad_radius_m", "torque_swing_m")
+
+
 @dataclass(frozen=True)
 class SweepGrid(Config):
     """The rule settings swept (their Cartesian product).
@@ -106,14 +118,27 @@ class SweepGrid(Config):
     angle_mode: tuple[str, ...] = choices(("fixed",), ANGLE_MODES)
     # 1e-5 m²: docs/rules.md's default (Rule 1 is not swept).
     collinear_area: float = number(1e-5, ge=0, unit="m²")
+    # The torque rule (docs/rules.md, "The torque rule"): off alone by default, so a grid written before
+    # it was swept sweeps what it swept; a torque-off setting ignores the pad radii and swings (not
+    # repeated per value). Bounds as GraspConfig's torque_pad_radius_m and torque_swing_m.
+    torque: tuple[bool, ...] = custom((False,), _flags)
+    torque_pad_radius_m: tuple[float, ...] = numbers((PAD_CONTACT_RADIUS_M,), gt=0, le=0.1, unit="m", distinct=True)
+    torque_swing_m: tuple[float, ...] = numbers((0.0,), ge=0, le=0.1, unit="m", distinct=True)
 
     def settings(self) -> SettingsGrid:
         return SettingsGrid.product(self.angle_deg, self.pairing, self.friction, self.finger_force,
-                                    angle_modes=self.angle_mode)
+                                    angle_modes=self.angle_mode, torques=self.torque,
+                                    torque_pad_radii_m=self.torque_pad_radius_m, torque_swings_m=self.torque_swing_m)
+
+    @property
+    def sweeps_torque(self) -> bool:
+        """Whether a setting has the torque rule on (then the outputs carry :data:`TORQUE_KEYS`)."""
+        return any(self.torque)
 
     def __len__(self) -> int:
+        variants = SettingsGrid.torque_variants(self.torque, self.torque_pad_radius_m, self.torque_swing_m)
         return (len(self.angle_deg) * len(self.pairing) * len(self.friction) * len(self.finger_force)
-                * len(self.angle_mode))
+                * len(self.angle_mode) * len(variants))
 
 
 @dataclass(frozen=True)
@@ -281,10 +306,13 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     """
     recs = [r for r in records if r.get("candidate") is not None]
     grid = config.grid.settings()
+    torque = config.grid.sweeps_torque
     fcs = [_fc(r) for r in recs]
     dist = np.array([[0.0, 0.0, -r["mass"] * GRAVITY] for r in recs]).reshape(-1, 3)
+    # the objects' centres of mass (the torque rule's moment centre), only needed when it is swept
+    com = _object_coms(recs) if torque else None
     t0 = time.perf_counter()
-    batch = CandidateBatch.from_finger_contacts(fcs, dist) if recs else None
+    batch = CandidateBatch.from_finger_contacts(fcs, dist, com) if recs else None
     if recs:
         grasped = evaluate_settings(batch, grid, config.grid.collinear_area).grasped
     else:
@@ -296,6 +324,9 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     groups: dict[str, dict] = {}
     rows = []
     setting = [grid.setting(i) for i in range(len(grid))]
+    # the rows keep their columns in the order they had; the torque keys come last
+    plain = [{k: v for k, v in st.items() if k not in TORQUE_KEYS} for st in setting]
+    extra = [{k: st[k] for k in TORQUE_KEYS} for st in setting]
     for label in labels:
         for mat in sorted(set(materials.tolist())) + [POOLED]:
             m = np.ones(len(recs), bool) if mat == POOLED else materials == mat
@@ -309,9 +340,9 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
             b = best_setting(a)
             f1, pr, rc, acc = a.f1, a.precision, a.recall, a.accuracy
             for i in range(len(grid)):
-                rows.append({"group": g, **setting[i], "tp": int(a.tp[i]), "fp": int(a.fp[i]), "fn": int(a.fn[i]),
+                rows.append({"group": g, **plain[i], "tp": int(a.tp[i]), "fp": int(a.fp[i]), "fn": int(a.fn[i]),
                              "tn": int(a.tn[i]), "precision": float(pr[i]), "recall": float(rc[i]), "f1": float(f1[i]),
-                             "accuracy": float(acc[i])})
+                             "accuracy": float(acc[i]), **extra[i]})
             d = _default_index(grid, mu_phys if mu_phys is not None else GraspConfig().friction)
             sd = agreement(shipped[label][m], truth)
             groups[g] = {
@@ -321,9 +352,10 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
                          "friction_ratio": (setting[b]["friction"] / mu_phys) if mu_phys else None,
                          # not a recommendation when no candidate is physically stable (every F1 = 0: the
                          # "best" is only the most-rejecting setting) or when the best accepts nothing
-                         "supported": bool(truth.any()) and int(a.tp[b] + a.fp[b]) > 0},
+                         "supported": bool(truth.any()) and int(a.tp[b] + a.fp[b]) > 0,
+                         **(extra[b] if torque else {})},
                 "default": _metrics(sd, 0),
-                "default_grid": None if d is None else _row(setting[d], a, d),
+                "default_grid": None if d is None else _row(setting[d], a, d, torque),
                 "_f1": f1, "_pr": pr, "_rc": rc,
             }
     result = {"name": config.name, "candidates": len(recs), "indices": len(records), "settings": len(grid),
@@ -345,10 +377,24 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     return result
 
 
-def _row(s: dict, a, i: int) -> dict:
-    return {"angle_deg": s["angle_deg"], "pairing": s["pairing"], "friction": s["friction"],
-            "finger_force": s["finger_force"], "angle_mode": s["angle_mode"], "f1": float(a.f1[i]),
-            "precision": float(a.precision[i]), "recall": float(a.recall[i]), "accuracy": float(a.accuracy[i]), "accepted": int(a.tp[i] + a.fp[i])}
+def _row(s: dict, a, i: int, torque: bool = False) -> dict:
+    row = {"angle_deg": s["angle_deg"], "pairing": s["pairing"], "friction": s["friction"],
+           "finger_force": s["finger_force"], "angle_mode": s["angle_mode"], "f1": float(a.f1[i]),
+           "precision": float(a.precision[i]), "recall": float(a.recall[i]), "accuracy": float(a.accuracy[i]), "accepted": int(a.tp[i] + a.fp[i])}
+    if torque:  # after the keys a grid without the torque rule writes
+        row.update({k: s[k] for k in TORQUE_KEYS})
+    return row
+
+
+def _object_coms(recs: Sequence[dict]) -> np.ndarray:
+    """(C, 3) m each record's object centre of mass (its mesh and density), computed once per object."""
+    from .objects import ObjectGeometry, resolve_object
+
+    coms: dict[str, np.ndarray] = {}
+    for r in recs:
+        if r["object"] not in coms:
+            coms[r["object"]] = np.asarray(ObjectGeometry.from_spec(resolve_object(r["object"])).com, dtype=float)
+    return np.array([coms[r["object"]] for r in recs]).reshape(-1, 3)
 
 
 def _metrics(a, i: int) -> dict:
@@ -368,9 +414,7 @@ def _shipped_default(batch, recs: Sequence[dict], materials: np.ndarray, label: 
     for mat in sorted(set(materials.tolist())):
         for mu in sorted(set(mus[materials == mat].tolist())):
             sel = np.nonzero((materials == mat) & (mus == mu))[0]
-            sub = CandidateBatch(batch.mask[sel], batch.points[sel], batch.normals[sel], batch.forces[sel],
-                                 batch.disturbance[sel])
-            v = evaluate_configs(sub, [cfg], material=mat, object_friction=mu)
+            v = evaluate_configs(batch.subset(sel), [cfg], material=mat, object_friction=mu)
             out[sel] = v.grasped[:, 0]
     return out
 
@@ -382,7 +426,8 @@ def _default_index(grid: SettingsGrid, mu: float) -> int | None:
         return None
     cfg = GraspConfig()
     cost = (np.abs(grid.angle_deg - cfg.angle_deg) / 10 + (grid.opposition != (cfg.pairing == "opposition")) * 100
-            + np.abs(grid.friction - mu) * 10 + np.abs(grid.finger_force - cfg.finger_force))
+            + np.abs(grid.friction - mu) * 10 + np.abs(grid.finger_force - cfg.finger_force)
+            + (grid.torque != cfg.torque) * 100)
     return int(np.argmin(cost))
 
 
@@ -394,12 +439,15 @@ def _plots(config: SweepConfig, grid: SettingsGrid, groups: dict, out: Path) -> 
     for g, info in groups.items():
         b = info["best"]
         sel = ((grid.opposition == (b["pairing"] == "opposition")) & (grid.finger_force == b["finger_force"])
-               & (grid.angle_mode() == b["angle_mode"]))
+               & (grid.angle_mode() == b["angle_mode"]) & _same_torque(grid, b))
         f1 = np.zeros((len(angles), len(frictions)))
         for i in np.nonzero(sel)[0]:
             f1[angles.index(float(grid.angle_deg[i])), frictions.index(float(grid.friction[i]))] = info["_f1"][i]
         safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in g)
         mode = "" if len(config.grid.angle_mode) == 1 else f", {b['angle_mode']}"
+        if config.grid.sweeps_torque:
+            mode += (f", torque a {b['torque_pad_radius_m'] * 1e3:g} mm swing {b['torque_swing_m'] * 1e3:g} mm"
+                     if b["torque"] else ", no torque rule")
         h = f1_heatmap(out / f"f1_{safe}.png", angles, frictions, f1,
                        f"{g}: F1 vs physics ({b['pairing']}, {b['finger_force']:g} N{mode}); "
                        f"{info['stable']}/{info['candidates']} stable", info["physical_friction"],
@@ -414,8 +462,16 @@ def _plots(config: SweepConfig, grid: SettingsGrid, groups: dict, out: Path) -> 
 def _index_of(grid: SettingsGrid, b: dict) -> int:
     m = ((grid.angle_deg == b["angle_deg"]) & (grid.opposition == (b["pairing"] == "opposition"))
          & (grid.friction == b["friction"]) & (grid.finger_force == b["finger_force"])
-         & (grid.angle_mode() == b["angle_mode"]))
+         & (grid.angle_mode() == b["angle_mode"]) & _same_torque(grid, b))
     return int(np.nonzero(m)[0][0])
+
+
+def _same_torque(grid: SettingsGrid, b: dict) -> np.ndarray:
+    """(S,) the settings with the torque values of ``b`` (all of them when ``b`` has none)."""
+    if "torque" not in b:
+        return np.ones(len(grid), bool)
+    return ((grid.torque == b["torque"]) & (grid.torque_pad_radius_m == b["torque_pad_radius_m"])
+            & (grid.torque_swing_m == b["torque_swing_m"]))
 
 
 def pooled_json(analysis: dict) -> dict:
@@ -443,7 +499,7 @@ def best_json(analysis: dict) -> dict:
                   "precision": b["precision"], "recall": b["recall"], "finger_force": b["finger_force"],
                   "accuracy": b["accuracy"], "physical_friction": info["physical_friction"],
                   "friction_ratio": b["friction_ratio"], "candidates": info["candidates"], "stable": info["stable"],
-                  "supported": b["supported"]}
+                  "supported": b["supported"], **{k: b[k] for k in TORQUE_KEYS if k in b}}
     return out
 
 
