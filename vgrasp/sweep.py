@@ -499,7 +499,8 @@ def best_json(analysis: dict) -> dict:
                   "precision": b["precision"], "recall": b["recall"], "finger_force": b["finger_force"],
                   "accuracy": b["accuracy"], "physical_friction": info["physical_friction"],
                   "friction_ratio": b["friction_ratio"], "candidates": info["candidates"], "stable": info["stable"],
-                  "supported": b["supported"], **{k: b[k] for k in TORQUE_KEYS if k in b}}
+                  "supported": b["supported"], "angle_mode": b["angle_mode"],
+                  **{k: b[k] for k in TORQUE_KEYS if k in b}}
     return out
 
 
