@@ -2,6 +2,7 @@
 sweep's grid, each judged like the grid's pooled best (the best setting's F1 per physics-μ group).
 
     python experiments/rule_ceiling.py RUN_DIR [--config experiments/sweeps/study_pads_soft.toml]
+                                        [--ceiling F1] [--plot PNG]
 
 RUN_DIR is a ``vgrasp sweep --out`` folder of that config (its ``candidates.jsonl``). Printed per
 physics-μ group (docs/tuning.md, "What rules on contacts reach"):
@@ -19,6 +20,10 @@ physics-μ group (docs/tuning.md, "What rules on contacts reach"):
   normal with friction inside its cone and soft-finger torsion (2/3)·μ·N·a; every resting contact
   (force 0) and the palm push back as rigid supports with any normal force; can they balance the
   weight at the contacts' current positions?
+
+``--plot PNG`` draws the table as grouped bars, with ``--ceiling`` (the F1 a deterministic rule
+could reach against the truth, from ``truth_repeatability.py``) as a line over the materials' μ
+group (docs/img/rule_ceiling.png).
 """
 from __future__ import annotations
 
@@ -104,6 +109,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--config", type=Path, default=Path(__file__).parent / "sweeps" / "study_pads_soft.toml")
+    ap.add_argument("--ceiling", type=float, help="the truth's F1 ceiling at the materials' μ, drawn on --plot")
+    ap.add_argument("--plot", type=Path, help="write the grouped bar chart here (PNG)")
     a = ap.parse_args(argv)
     src = a.run_dir / "candidates.jsonl"
     if not src.is_file():
@@ -169,7 +176,37 @@ def main(argv=None) -> int:
         rows.setdefault("static equilibrium P / R", []).append(f"{am.precision[0]:.2f}/{am.recall[0]:.2f}")
     for k, v in rows.items():
         print(f"{k:24s} " + " ".join(f"{x:>9.3f}" if isinstance(x, float) else f"{x:>9s}" for x in v))
+    if a.plot:
+        plot(a.plot, labels, {k: v for k, v in rows.items() if all(isinstance(x, float) for x in v)}, a.ceiling)
     return 0
+
+
+def plot(path: Path, labels: list[str], rows: dict[str, list[float]], ceiling: float | None) -> None:
+    """Grouped bars: the best F1 of each family per physics-μ group, the target 0.9 and the ceiling."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = ["materials' μ" if lb == "material" else f"μ {float(lb):g}" for lb in labels]
+    order = sorted(range(len(labels)), key=lambda i: (labels[i] != "material", labels[i]))
+    fig, ax = plt.subplots(figsize=(8, 4.2), dpi=110)
+    width = 0.8 / len(rows)
+    for j, (fam, vals) in enumerate(rows.items()):
+        xs = [k + (j - (len(rows) - 1) / 2) * width for k in range(len(order))]
+        ax.bar(xs, [vals[i] for i in order], width, label=fam)
+    ax.axhline(0.9, color="k", lw=0.8, ls=":", label="target 0.9")
+    if ceiling is not None:
+        ax.plot([-0.45, 0.45], [ceiling, ceiling], color="crimson", lw=2,
+                label=f"truth's repeatability ceiling ({ceiling:.3f})")
+    ax.set_xticks(range(len(order)), [names[i] for i in order])
+    ax.set_ylabel("best F1 against the physics truth")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, frameon=False)
+    ax.set_title("What rules on contacts reach (soft-pad study, 311 candidates)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
