@@ -131,6 +131,21 @@ def test_force_attach_and_release(sim):
     assert e.kind == "attach" and engine.held("right") == obj.body_id
     assert engine.force_release("right")[0].kind == "release"
     assert engine.held("right") is None
+    assert engine.events_total == len(engine.events) == 2
+
+
+def test_a_bounded_engine_keeps_its_latest_events_and_counts_all(sim):
+    frames, tracker, unbounded, obj = build(sim, "sphere", 0.0)
+    engine = GraspEngine(tracker, OPPOSITION, max_events=2)
+    engine.register_object(obj.body_id, unbounded.objects[obj.body_id])
+    tracker.step(frames[0])
+    engine.step(frames[0])
+    kept = [engine.force_attach("right", obj.body_id), *engine.force_release("right"),
+            engine.force_attach("right", obj.body_id)]
+    assert engine.events_total == 3 and list(engine.events) == kept[-2:]
+    for bad in (0, -1, 2.5, "3"):
+        with pytest.raises(ValueError, match="max_events"):
+            GraspEngine(tracker, max_events=bad)
 
 
 def test_the_engine_gives_the_torque_rule_the_bodys_centre_of_mass(sim):

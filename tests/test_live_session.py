@@ -64,6 +64,7 @@ def test_live_session_grasps_loses_no_frame_and_its_record_replays_to_the_same_e
     assert r["reconnects"] == 0
     kinds = [e["event"] for e in r["events"]]
     assert "attach" in kinds and "release" in kinds
+    assert r["events_total"] == len(r["events"]) and r["events_dropped"] == 0
     lat = r["latency_ms"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
     # per frame the thread's CPU time is at most the wall time, so every quantile too (the kernel's CPU-time
@@ -74,6 +75,20 @@ def test_live_session_grasps_loses_no_frame_and_its_record_replays_to_the_same_e
     assert again["frames"]["valid"] == r["frames"] + r["filtered"]
     assert again["events"] == r["events"]
     assert again["objects"] == r["objects"]
+
+
+@pytest.mark.slow
+def test_a_live_session_keeps_its_latest_events_and_counts_the_rest(plain, tmp_path, monkeypatch):
+    """A session has no end: the report keeps the latest LIVE_EVENTS_KEPT events (here 5) and counts all;
+    the kept ones are the unbounded session's last ones."""
+    import vgrasp.session
+
+    monkeypatch.setattr(vgrasp.session, "LIVE_EVENTS_KEPT", 5)
+    r, _, _ = _session(recording("grab.json.lz"), tmp_path)
+    every = plain[0]["events"]
+    assert len(every) > 5
+    assert r["events"] == every[-5:]
+    assert r["events_total"] == len(every) and r["events_dropped"] == len(every) - 5
 
 
 @pytest.mark.slow

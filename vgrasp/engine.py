@@ -31,6 +31,7 @@ have ``side = "both"`` and name the hands (``"hands": ["right", "left"]``).
 """
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -123,9 +124,13 @@ class GraspEngine:
     config : GraspConfig
     two_hands : bool
         Judge and hold objects squeezed between both hands (module doc).
+    max_events : int or None
+        Keep only the latest this many events in :attr:`events` (a session of unbounded length: the
+        live loop); None (default) keeps all. :attr:`events_total` counts every event either way.
     """
 
-    def __init__(self, tracker: HandTracker, config: GraspConfig | None = None, *, two_hands: bool = True):
+    def __init__(self, tracker: HandTracker, config: GraspConfig | None = None, *, two_hands: bool = True,
+                 max_events: int | None = None):
         self.tracker = tracker
         self.two_hands = bool(two_hands)
         self.pair: _Pair | None = None  # the current two-hand hold
@@ -133,7 +138,10 @@ class GraspEngine:
         self.config = config or GraspConfig()
         self.objects: dict[int, ObjectProps] = {}
         self.sides: dict[str, _Side] = {}
-        self.events: list[Event] = []
+        if max_events is not None and not (isinstance(max_events, int) and max_events >= 1):
+            raise ValueError(f"max_events must be an integer >= 1 or None, got {max_events!r:.40}")
+        self.events: list[Event] | collections.deque = [] if max_events is None else collections.deque(maxlen=max_events)
+        self.events_total = 0  # every event emitted, also those a bounded list no longer keeps
         self.last_explain: dict = {}  # side -> the latest Explain record (rules evaluated)
         self.last_step: dict = {}  # side -> the FSM's GestureStep of the latest frame
         # bound once: BulletClient.__getattr__ builds a new functools.partial on every access
@@ -178,7 +186,9 @@ class GraspEngine:
                 out.extend(self._hold_without_hand(frame, side, s))
         if self.two_hands:
             out.extend(self._step_two_hands(frame, seen))
-        self.events.extend(out)
+        if out:
+            self.events.extend(out)
+            self.events_total += len(out)
         return out
 
     def _side(self, hand, body) -> _Side:
@@ -441,6 +451,7 @@ class GraspEngine:
         fr = frame or Frame(self.sim.time_s)
         e = self._attach(fr, side, s, obj, "forced", None)
         self.events.append(e)
+        self.events_total += 1
         return e
 
     def force_release(self, side: str, frame: Frame | None = None) -> list[Event]:
@@ -450,4 +461,5 @@ class GraspEngine:
             return []
         ev = self._release(frame or Frame(self.sim.time_s), side, s, "forced")
         self.events.extend(ev)
+        self.events_total += len(ev)
         return ev

@@ -71,6 +71,12 @@ WAIT_NOTICE_S = 0.5
 #: The keys of an error summary and of a latency summary, and what each is (:meth:`vgrasp.summary.Quantiles.summary`).
 ERROR_QUANTILES = {"median": "median", "p95": 0.95, "max": "max"}
 LATENCY_QUANTILES = {"p50": 0.5, "p99": 0.99, "max": "max"}
+#: A live session keeps its latest this many engine events (the report's ``events``): a session has no
+#: end, and grasping emits several a second (grab.json's 3.4 s: 31 events, ~1.4 KB each in memory, a
+#: ``rules_failing`` one carries its explain record). 10,000: ~14 MB, about 18 minutes of grab.json's
+#: rate. Every event also goes to ``on_event`` as it happens (``vgrasp live`` prints them), and
+#: ``--record`` keeps the frames, whose replay gives every event again (docs/sessions.md). Judgement call.
+LIVE_EVENTS_KEPT = 10_000
 
 
 def _summary(values, keys: dict) -> dict:
@@ -144,7 +150,7 @@ class Session:
 
     def __init__(self, model_for: Callable[[HandFrame], HandModel], *, scene=None,
                  sim_config: SimConfig | None = None, grasp_config: GraspConfig | None = None,
-                 sides=("right", "left"), view=None):
+                 sides=("right", "left"), view=None, max_events: int | None = None):
         self.view = view  # a vgrasp.view.feed.ViewFeed (or None): given every frame after the engine
         self.sim = Sim(sim_config or SimConfig())
         try:
@@ -152,7 +158,7 @@ class Session:
             self.tracker = HandTracker(self.sim, model_for, sides=sides)
             if grasp_config is None and self.scene is not None:
                 grasp_config = self.scene.scene.engine
-            self.engine = GraspEngine(self.tracker, grasp_config)
+            self.engine = GraspEngine(self.tracker, grasp_config, max_events=max_events)
         except BaseException:
             self.sim.close()
             raise
@@ -362,7 +368,9 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
     -------
     dict
         ``{"frames", "seconds", "reconnects", "record", "latency_ms": {"p50", "p99", "max"}, "cpu_ms", "calibration",
-        "events", "scene", "objects", "url", "read", "dropped", "dropped_hands", "warmup_frames", "filtered", "t_first_frame"}``: ``frames`` =
+        "events", "events_total", "events_dropped", "scene", "objects", "url", "read", "dropped", "dropped_hands",
+        "warmup_frames", "filtered", "t_first_frame"}``: ``events`` = the latest :data:`LIVE_EVENTS_KEPT` events
+        (``events_total`` of them in all, ``events_dropped`` the older ones not kept); ``frames`` =
         frames the session stepped, ``latency_ms`` = per frame, from the frame read off the socket to physics and
         engine done; ``cpu_ms`` = the same span in the session thread's CPU time (``latency_ms`` above it is time the
         thread waited: for a core, or for the interpreter lock); ``dropped`` = frames the validator refused (by reason), ``filtered`` = frames the velocity
@@ -404,7 +412,7 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
         t_first = None
         used = {s: HandModel.from_dict(m.to_dict()) for s, m in models.items()}  # as a replay of the record reads them
         with Session(lambda h: used[h.side], scene=scene, sim_config=sim_config, grasp_config=grasp_config,
-                     view=view) as session:
+                     view=view, max_events=LIVE_EVENTS_KEPT) as session:
             if seconds is not None:
                 stop_at[0] = time.monotonic() + seconds
             t_start = time.monotonic()
@@ -439,7 +447,9 @@ def run_live(url: str = DEFAULT_URL, *, scene=None, seconds: float | None = None
                 "frames": session.frames, "seconds": round(wall, 4), "reconnects": live.reconnects,
                 "record": None if record is None else str(record), "latency_ms": latencies.summary(LATENCY_QUANTILES),
                 "cpu_ms": cpu.summary(LATENCY_QUANTILES),
-                "calibration": calibration, "events": session.event_dicts(), "url": url,
+                "calibration": calibration, "events": session.event_dicts(),
+                "events_total": session.engine.events_total,
+                "events_dropped": session.engine.events_total - len(session.engine.events), "url": url,
                 "scene": None if scene is None else scene.name, "objects": session.objects_report(),
                 "read": live.stream.read, "dropped": ordered_counts(live.stream.dropped),
                 "dropped_hands": add_counts(live.stream.dropped_hands, flt.dropped_hands),
