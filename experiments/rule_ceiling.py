@@ -123,12 +123,13 @@ def main(argv=None) -> int:
     coms = {n: ObjectGeometry.from_spec(resolve_object(n)).com for n in sorted({r["object"] for r in recs})}
     grid = cfg.grid.settings()
     weight = np.array([[0.0, 0.0, -r["mass"] * GRAVITY] for r in recs])
-    batch = CandidateBatch.from_finger_contacts(fcs, weight)
+    centres = np.array([coms[r["object"]] for r in recs]).reshape(-1, 3)  # the torque rule's moment centre
+    batch = CandidateBatch.from_finger_contacts(fcs, weight, centres)
     plain = evaluate_settings(batch, grid, cfg.grid.collinear_area).grasped
     loads = [protocol_loads(r["mass"], TruthProtocol()) for r in recs]
     with_loads = plain.copy()
     for k in range(1, len(loads[0])):
-        b = CandidateBatch.from_finger_contacts(fcs, np.array([ld[k] for ld in loads]))
+        b = CandidateBatch.from_finger_contacts(fcs, np.array([ld[k] for ld in loads]), centres)
         with_loads &= evaluate_settings(b, grid, cfg.grid.collinear_area).grasped
     ratio_grid = SettingsGrid.product(cfg.grid.angle_deg, cfg.grid.pairing, RATIOS, cfg.grid.finger_force,
                                       cfg.grid.angle_mode)
@@ -145,8 +146,7 @@ def main(argv=None) -> int:
         by_ratio = np.zeros((len(recs), len(ratio_grid)), bool)
         for mu in sorted(set(mus.tolist())):
             sel = np.nonzero(mus == mu)[0]
-            sub = CandidateBatch(batch.mask[sel], batch.points[sel], batch.normals[sel], batch.forces[sel],
-                                 batch.disturbance[sel])
+            sub = batch.subset(sel)
             g = SettingsGrid(ratio_grid.angle_deg, ratio_grid.opposition, ratio_grid.friction * mu,
                              ratio_grid.finger_force, ratio_grid.by_friction, ratio_grid.widest_friction)
             by_ratio[sel] = evaluate_settings(sub, g, cfg.grid.collinear_area).grasped

@@ -143,7 +143,7 @@ def test_a_bounded_engine_keeps_its_latest_events_and_counts_all(sim):
     kept = [engine.force_attach("right", obj.body_id), *engine.force_release("right"),
             engine.force_attach("right", obj.body_id)]
     assert engine.events_total == 3 and list(engine.events) == kept[-2:]
-    for bad in (0, -1, 2.5, "3"):
+    for bad in (0, -1, 2.5, "3", True):
         with pytest.raises(ValueError, match="max_events"):
             GraspEngine(tracker, max_events=bad)
 

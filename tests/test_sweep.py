@@ -345,4 +345,5 @@ def test_analysis_sweeps_the_torque_rule(serial_run, tmp_path):
     row = next(r for r in rows if r["group"] == "all" and all(
         str(s[k]) == r[k] for k in ("angle_deg", "pairing", "friction", "finger_force", "angle_mode", "torque",
                                     "torque_pad_radius_m", "torque_swing_m")))
-    assert int(row["tp"]) == int(m.tp[0]) and int(row["fp"]) == int(m.fp[0]) and float(row["f1"]) <= f1
+    assert int(row["tp"]) == int(m.tp[0]) and int(row["fp"]) == int(m.fp[0])
+    assert float(row["f1"]) == pytest.approx(float(m.f1[0])) and float(row["f1"]) <= f1

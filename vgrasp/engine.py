@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import collections
 import math
+import numbers
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -138,9 +139,10 @@ class GraspEngine:
         self.config = config or GraspConfig()
         self.objects: dict[int, ObjectProps] = {}
         self.sides: dict[str, _Side] = {}
-        if max_events is not None and not (isinstance(max_events, int) and max_events >= 1):
+        if max_events is not None and not (isinstance(max_events, numbers.Integral)
+                                           and not isinstance(max_events, bool) and max_events >= 1):
             raise ValueError(f"max_events must be an integer >= 1 or None, got {max_events!r:.40}")
-        self.events: list[Event] | collections.deque = [] if max_events is None else collections.deque(maxlen=max_events)
+        self.events: list[Event] | collections.deque = [] if max_events is None else collections.deque(maxlen=int(max_events))
         self.events_total = 0  # every event emitted, also those a bounded list no longer keeps
         self.last_explain: dict = {}  # side -> the latest Explain record (rules evaluated)
         self.last_step: dict = {}  # side -> the FSM's GestureStep of the latest frame

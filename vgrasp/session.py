@@ -74,8 +74,9 @@ LATENCY_QUANTILES = {"p50": 0.5, "p99": 0.99, "max": "max"}
 #: A live session keeps its latest this many engine events (the report's ``events``): a session has no
 #: end, and grasping emits several a second (grab.json's 3.4 s: 31 events, ~1.4 KB each in memory, a
 #: ``rules_failing`` one carries its explain record). 10,000: ~14 MB, about 18 minutes of grab.json's
-#: rate. Every event also goes to ``on_event`` as it happens (``vgrasp live`` prints them), and
-#: ``--record`` keeps the frames, whose replay gives every event again (docs/sessions.md). Judgement call.
+#: rate. Every event also goes to ``on_event`` as it happens (``vgrasp live`` prints the attach,
+#: release, snapback and tracking-loss ones), and ``--record`` keeps the frames, whose replay gives
+#: every event again (docs/sessions.md). Judgement call.
 LIVE_EVENTS_KEPT = 10_000
 
 

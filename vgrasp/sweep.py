@@ -91,8 +91,9 @@ def _flags(value, name: str) -> tuple[bool, ...]:
     return seq
 
 
-#: The keys of a torque setting in the analysis (rows, ``best``), written only by a grid that sweeps
-#: the torque rule, so the outputs of a grid without it stay as they were.
+#: The keys of a torque setting in the analysis: ``best`` and ``default_grid`` carry them only for a
+#: grid that sweeps the torque rule (so a grid without it writes the summary it wrote); every
+#: ``metrics.csv`` row has them as its last three columns.
 TORQUE_KEYS = ("torque", "torque_pad_radius_m", "torque_swing_m")
 
 

@@ -29,8 +29,8 @@ import trimesh
 from ..errors import InputError
 from . import cache
 from .decompose import DecompositionConfig, vhacd
-from .mesh import (convex_bodies, convexity, hulls_of_parts, mass_properties, process_mesh, read_mesh,
-                   read_obj_groups, scale_matrix, write_obj)
+from .mesh import (GROWN_CORNER_CAP, SEAM_GAP_M, convex_bodies, convexity, hulls_of_parts, mass_properties,
+                   process_mesh, read_mesh, read_obj_groups, scale_matrix, write_obj)
 from .spec import ObjectSpec
 from .urdf import object_urdf
 
@@ -129,7 +129,9 @@ def content_key(spec: ObjectSpec, config: DecompositionConfig) -> str:
         h.update(tag.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
 
     add("version", str(PIPELINE_VERSION).encode())
-    add("union", _union_engine().encode())
+    # the union's engine and its judgement calls (docs/objects.md, "Hull sets"): a change of either
+    # changes the union's geometry and mass, so it is a different entry
+    add("union", f"{_union_engine()} {SEAM_GAP_M!r} {GROWN_CORNER_CAP!r}".encode())
     try:
         add("mesh", spec.mesh.read_bytes())
         add("collision", spec.collision.read_bytes() if spec.collision else b"")
