@@ -25,16 +25,15 @@ Prints a per-object table and, with ``--rows``, one line per wrong candidate.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections import Counter, defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from run_records import friction_label, judged, missing, object_coms, read_records
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
-from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.rules.scalar import anti_disturbance, disturbance_force, widest_pair
 from vgrasp.validate.metrics import agreement
@@ -77,12 +76,8 @@ def squeeze_balance(normals, forces, friction: float, weight_vec) -> tuple[bool,
 def classify(run_dir: Path, label: str = "material", cfg: GraspConfig | None = None) -> list[dict]:
     """One row per candidate (every candidate with contacts and a truth at ``label``)."""
     cfg = cfg or GraspConfig()
-    recs = [json.loads(line) for line in (run_dir / "candidates.jsonl").open()]
-    recs = [r for r in recs if r.get("contacts") and label in (r.get("truth") or {})]
-    coms = {}
-    for name in sorted({r["object"] for r in recs}):
-        spec = resolve_object(name)
-        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
+    recs = judged(read_records(run_dir), label)
+    coms = object_coms(r["object"] for r in recs)
     rows = []
     for r in recs:
         t = r["truth"][label]
@@ -135,7 +130,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", action="store_true", help="one line per wrong candidate")
     ap.add_argument("--balance", action="store_true", help="the default's F1 with and without the squeeze balance")
     a = ap.parse_args(argv)
-    label = a.physics_mu if a.physics_mu == "material" else repr(float(a.physics_mu))
+    if missing(a.run_dir, "default_errors"):
+        return 2
+    label = friction_label(a.physics_mu)
     rows = classify(a.run_dir, label)
     tp = sum(r["accepted"] and r["stable"] for r in rows)
     fp = [r for r in rows if r["accepted"] and not r["stable"]]

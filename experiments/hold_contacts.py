@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from run_records import friction_label, judged, missing, read_records
 from vgrasp.geometry.candidates import GraspCandidate
 from vgrasp.hand import default_hand
 from vgrasp.objects.library import resolve_object
@@ -97,13 +98,15 @@ def main(argv=None) -> int:
                     help="every candidate: one JSON line each (the hold's forces on pads and on other links)")
     ap.add_argument("--physics-mu", default="material")
     a = ap.parse_args(argv)
+    if missing(a.run_dir, "hold_contacts"):
+        return 2
     if len(a.pairs) % 2:
         ap.error("give OBJECT INDEX pairs")
-    label = a.physics_mu if a.physics_mu == "material" else repr(float(a.physics_mu))
-    recs = {(r["object"], r["index"]): r for r in map(json.loads, (a.run_dir / "candidates.jsonl").open())}
+    label = friction_label(a.physics_mu)
+    recs = {(r["object"], r["index"]): r for r in read_records(a.run_dir)}
     want = [(a.pairs[i], int(a.pairs[i + 1])) for i in range(0, len(a.pairs), 2)]
     if a.all:
-        want = [k for k, r in recs.items() if r.get("contacts") and label in (r.get("truth") or {})]
+        want = [(r["object"], r["index"]) for r in judged(list(recs.values()), label)]
     world = TruthWorld(default_hand("right"), run_protocol(a.run_dir))
     for key in want:
         r = recs[key]

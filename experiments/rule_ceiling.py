@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 import sys
 from pathlib import Path
@@ -38,10 +37,10 @@ import numpy as np
 from scipy.optimize import linprog
 
 from rule_families import protocol_loads
+from run_records import judged, missing, object_coms, read_records
 from vgrasp.config import PAD_CONTACT_RADIUS_M, SOFT_FINGER_FACTOR, GraspConfig
 from vgrasp.geometry.closure import primitive_wrenches
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
-from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.rules import CandidateBatch, ObjectProps, SettingsGrid, evaluate, evaluate_settings
 from vgrasp.sweep import load_sweep_config
 from vgrasp.units import GRAVITY
@@ -112,15 +111,12 @@ def main(argv=None) -> int:
     ap.add_argument("--ceiling", type=float, help="the truth's F1 ceiling at the materials' μ, drawn on --plot")
     ap.add_argument("--plot", type=Path, help="write the grouped bar chart here (PNG)")
     a = ap.parse_args(argv)
-    src = a.run_dir / "candidates.jsonl"
-    if not src.is_file():
-        print(f"rule_ceiling: {src}: not found (run `vgrasp sweep CONFIG --out DIR` first)", file=sys.stderr)
+    if missing(a.run_dir, "rule_ceiling"):
         return 2
     cfg = load_sweep_config(a.config)
-    recs = [json.loads(line) for line in src.open()]
-    recs = [r for r in recs if r.get("contacts") and r.get("truth")]
+    recs = judged(read_records(a.run_dir))
     fcs = [finger_contacts_from_dict(r["contacts"]) for r in recs]
-    coms = {n: ObjectGeometry.from_spec(resolve_object(n)).com for n in sorted({r["object"] for r in recs})}
+    coms = {n: np.asarray(c) for n, c in object_coms(r["object"] for r in recs).items()}
     grid = cfg.grid.settings()
     weight = np.array([[0.0, 0.0, -r["mass"] * GRAVITY] for r in recs])
     centres = np.array([coms[r["object"]] for r in recs]).reshape(-1, 3)  # the torque rule's moment centre

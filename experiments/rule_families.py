@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from run_records import judged, missing, object_coms, read_records
 from vgrasp.config import TORQUE_SWING_M, GraspConfig, preset
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
-from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.units import GRAVITY
 from vgrasp.validate.metrics import agreement
@@ -79,12 +79,8 @@ def _metrics(pred: list[bool], truth: list[bool]) -> dict:
 def families(run_dir: Path, loads: str = "gravity") -> dict:
     """Every family on every candidate of ``run_dir``; ``loads`` = ``"gravity"`` (the rules' default
     disturbance, m·g) or ``"protocol"`` (a grasp must resist every load of :func:`protocol_loads`)."""
-    recs = [json.loads(line) for line in (run_dir / "candidates.jsonl").open()]
-    recs = [r for r in recs if r.get("contacts") and r.get("truth")]
-    coms = {}
-    for name in sorted({r["object"] for r in recs}):
-        spec = resolve_object(name)
-        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
+    recs = judged(read_records(run_dir))
+    coms = object_coms(r["object"] for r in recs)
     labels = sorted({k for r in recs for k in r["truth"]}, key=lambda k: (k != "material", k))
     protocol = TruthProtocol()
     out: dict = {"run": str(run_dir), "candidates": len(recs), "loads": loads, "families": {}}
@@ -116,9 +112,7 @@ def main(argv=None) -> int:
     ap.add_argument("--loads", choices=("gravity", "protocol"), default="gravity",
                     help="the disturbance judged: m·g (the rules' default) or every load the ground truth applies")
     a = ap.parse_args(argv)
-    if not (a.run_dir / "candidates.jsonl").is_file():
-        print(f"rule_families: {a.run_dir}: no candidates.jsonl (run `vgrasp sweep CONFIG --out DIR` first)",
-              file=sys.stderr)
+    if missing(a.run_dir, "rule_families"):
         return 2
     res = families(a.run_dir, a.loads)
     if a.json:

@@ -12,15 +12,14 @@ against both truths").
 from __future__ import annotations
 
 import argparse
-import json
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from run_records import friction_label, judged, missing, object_coms, read_records
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
-from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.rules import ObjectProps, evaluate
 
 
@@ -29,13 +28,11 @@ def main(argv=None) -> int:
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--physics-mu", default="material", help="the truth's μ label (default: the material's)")
     a = ap.parse_args(argv)
-    label = a.physics_mu if a.physics_mu == "material" else repr(float(a.physics_mu))
-    recs = [json.loads(line) for line in (a.run_dir / "candidates.jsonl").open()]
-    recs = [r for r in recs if r.get("contacts") and label in r.get("truth", {})]
-    coms = {}
-    for name in sorted({r["object"] for r in recs}):
-        spec = resolve_object(name)
-        coms[name] = tuple(ObjectGeometry.from_spec(spec).com.tolist())
+    if missing(a.run_dir, "torque_refused"):
+        return 2
+    label = friction_label(a.physics_mu)
+    recs = judged(read_records(a.run_dir), label)
+    coms = object_coms(r["object"] for r in recs)
     base, torque = GraspConfig(), GraspConfig(torque=True)
     kept, refused = [], []
     for r in recs:

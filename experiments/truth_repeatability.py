@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from run_records import judged, missing, object_coms, read_records
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.candidates import GraspCandidate
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
@@ -85,15 +86,12 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, help="JSON lines, appended per candidate; a rerun skips those done")
     a = ap.parse_args(argv)
-    src = a.run_dir / "candidates.jsonl"
-    if not src.is_file():
-        print(f"truth_repeatability: {src}: not found (run `vgrasp sweep CONFIG --out DIR` first)", file=sys.stderr)
+    if missing(a.run_dir, "truth_repeatability"):
         return 2
     if not (a.k >= 1 and 0 < a.shift_mm <= 5):
         print(f"truth_repeatability: need --k >= 1 and 0 < --shift-mm <= 5, got {a.k}, {a.shift_mm}", file=sys.stderr)
         return 2
-    recs = [json.loads(line) for line in src.open()]
-    recs = [r for r in recs if r.get("candidate") and MATERIAL in r.get("truth", {})]
+    recs = [r for r in judged(read_records(a.run_dir), MATERIAL) if r.get("candidate")]
     done: dict[tuple, dict] = {}
     if a.out and a.out.is_file():
         for line in a.out.open():
@@ -116,8 +114,9 @@ def main(argv=None) -> int:
     flips = int(np.sum((runs[:, 1:] != runs[:, :1])))
     any_flip = int(np.sum(np.any(runs != runs[:, :1], axis=1)))
     pred = []
+    coms = object_coms(r["object"] for r in recs)
     for r in recs:
-        com = tuple(_pipeline().object(r["object"]).geometry.com.tolist())
+        com = coms[r["object"]]
         obj = ObjectProps(r["mass"], friction=r["truth"][MATERIAL]["friction"], material=r["material"], com=com)
         pred.append(evaluate(finger_contacts_from_dict(r["contacts"]), obj, GraspConfig()).grasped)
     pred = np.array(pred, dtype=bool)

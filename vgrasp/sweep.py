@@ -446,9 +446,7 @@ def _plots(config: SweepConfig, grid: SettingsGrid, groups: dict, out: Path) -> 
             f1[angles.index(float(grid.angle_deg[i])), frictions.index(float(grid.friction[i]))] = info["_f1"][i]
         safe = "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in g)
         mode = "" if len(config.grid.angle_mode) == 1 else f", {b['angle_mode']}"
-        if config.grid.sweeps_torque:
-            mode += (f", torque a {b['torque_pad_radius_m'] * 1e3:g} mm swing {b['torque_swing_m'] * 1e3:g} mm"
-                     if b["torque"] else ", no torque rule")
+        mode += torque_label(b)
         h = f1_heatmap(out / f"f1_{safe}.png", angles, frictions, f1,
                        f"{g}: F1 vs physics ({b['pairing']}, {b['finger_force']:g} N{mode}); "
                        f"{info['stable']}/{info['candidates']} stable", info["physical_friction"],
@@ -465,6 +463,17 @@ def _index_of(grid: SettingsGrid, b: dict) -> int:
          & (grid.friction == b["friction"]) & (grid.finger_force == b["finger_force"])
          & (grid.angle_mode() == b["angle_mode"]) & _same_torque(grid, b))
     return int(np.nonzero(m)[0][0])
+
+
+def torque_label(b: dict) -> str:
+    """How a best setting ``b`` uses the torque rule, for titles and printed lines: ``""`` when the grid
+    does not sweep it (``b`` has no :data:`TORQUE_KEYS`), else ``", no torque rule"`` or ``", torque
+    rule a 5 mm swing 10 mm"``."""
+    if "torque" not in b:
+        return ""
+    if not b["torque"]:
+        return ", no torque rule"
+    return f", torque rule a {b['torque_pad_radius_m'] * 1e3:g} mm swing {b['torque_swing_m'] * 1e3:g} mm"
 
 
 def _same_torque(grid: SettingsGrid, b: dict) -> np.ndarray:
@@ -507,4 +516,4 @@ def best_json(analysis: dict) -> dict:
 
 __all__ = ["SweepConfig", "SweepGrid", "SweepRun", "analyse", "best_json", "default_json",
            "build_tasks", "load_sweep_config", "pooled_json",
-           "run_sweep", "sweep_config_from_dict", "sweep_item"]
+           "run_sweep", "sweep_config_from_dict", "sweep_item", "torque_label"]

@@ -87,15 +87,14 @@ def run(args) -> int:
 
 
 def _best_line(group: str, b: dict) -> str:
+    from ..sweep import torque_label
+
     mu = "mixed (each material's own)" if b["physical_friction"] is None else f"{b['physical_friction']:g}"
     why = ""
     if not b["supported"]:
         why = (" -- no stable candidate: not a recommendation" if not b["stable"] else
                " -- the best accepts nothing: not a recommendation")
-    mode = f" ({b['angle_mode']})" if b.get("angle_mode", "fixed") != "fixed" else ""
-    if b.get("torque"):
-        mode += (f", torque rule a {b['torque_pad_radius_m'] * 1000:g} mm"
-                 + (f" swing {b['torque_swing_m'] * 1000:g} mm" if b.get("torque_swing_m") else ""))
+    mode = (f" ({b['angle_mode']})" if b.get("angle_mode", "fixed") != "fixed" else "") + torque_label(b)
     return (f"  {group:>16}: theta {b['angle_deg']:g} deg{mode}, {b['pairing']}, rule mu {b['friction']:g} "
             f"(physics mu {mu}), {b['finger_force']:g} N: F1 {b['f1']:.3f} P {b['precision']:.3f} "
             f"R {b['recall']:.3f} acc {b['accuracy']:.3f} ({b['stable']}/{b['candidates']} stable){why}")

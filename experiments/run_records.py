@@ -1,0 +1,42 @@
+"""A finished ``vgrasp sweep --out`` folder as the analysis scripts beside this file read it.
+
+One definition of: where the per-candidate records are (:data:`vgrasp.sweep.RECORDS_FILE`), which of
+them can be judged (contacts and a physics truth, at a friction label), the one-line refusal when
+the folder has none, and each object's centre of mass (:attr:`vgrasp.objects.ObjectGeometry.com`).
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from vgrasp.objects import ObjectGeometry, resolve_object
+from vgrasp.sweep import RECORDS_FILE
+from vgrasp.validate.pipeline import friction_label
+
+__all__ = ["friction_label", "judged", "missing", "object_coms", "read_records"]
+
+
+def missing(run_dir: Path, tool: str) -> bool:
+    """True (after a one-line message on stderr) when ``run_dir`` has no records file."""
+    if (Path(run_dir) / RECORDS_FILE).is_file():
+        return False
+    print(f"{tool}: {Path(run_dir) / RECORDS_FILE}: not found (run `vgrasp sweep CONFIG --out DIR` first)",
+          file=sys.stderr)
+    return True
+
+
+def read_records(run_dir: Path) -> list[dict]:
+    """Every record of ``run_dir``, in file order."""
+    with (Path(run_dir) / RECORDS_FILE).open() as fh:
+        return [json.loads(line) for line in fh]
+
+
+def judged(recs: list[dict], label: str | None = None) -> list[dict]:
+    """The records with contacts and a physics truth (at friction label ``label`` when given)."""
+    return [r for r in recs if r.get("contacts") and (label in (r.get("truth") or {}) if label else r.get("truth"))]
+
+
+def object_coms(names) -> dict[str, tuple[float, float, float]]:
+    """Each named object's centre of mass (m, object frame)."""
+    return {n: tuple(ObjectGeometry.from_spec(resolve_object(n)).com.tolist()) for n in sorted(set(names))}
