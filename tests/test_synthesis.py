@@ -238,3 +238,62 @@ def test_contact_closure_counts_each_link():
         assert r.contacts == len(lc)
         marks.append(r.closure)
     assert any(marks) and not all(marks)  # both verdicts occur
+
+
+# -- the flat-face test on round meshes ---------------------------------------------------------------
+def _sphere_samples(radius: float, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n, 3))
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    return radius * v, v
+
+
+def _cube_samples(half: float, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    axis, side = rng.integers(3, size=n), rng.choice([-1.0, 1.0], size=n)
+    p = rng.uniform(-half, half, size=(n, 3))
+    p[np.arange(n), axis] = side * half
+    nrm = np.zeros((n, 3))
+    nrm[np.arange(n), axis] = side
+    return p, nrm
+
+
+def test_curvature_tolerant_flat_test_keeps_round_faces_and_still_refuses_edges():
+    from vgrasp.geometry.candidates import SMOOTH_RADIUS_M, flat_points
+
+    cfg = CandidateConfig()
+    r, a = cfg.edge_clearance_m, cfg.flat_angle_deg
+    # a 15 mm sphere (a teddy's limb): within 12 mm the normals turn by up to 47°, so the plain test
+    # refuses nearly every point, the curvature-tolerant one none
+    p, n = _sphere_samples(0.015, 800, 1)
+    plain, smooth = flat_points(p, n, r, a), flat_points(p, n, r, a, smooth_radius=SMOOTH_RADIUS_M)
+    assert plain.mean() < 0.05 and smooth.all()
+    # a 6 cm cube: a point 2 mm from an edge sees the next face's 90° within 2 mm — refused by both;
+    # a point at a face's centre is kept by both
+    p, n = _cube_samples(0.03, 3000, 2)
+    d_edge = np.sort(0.03 - np.abs(p), axis=1)[:, 1]  # distance to the nearest edge of its own face
+    smooth = flat_points(p, n, r, a, smooth_radius=SMOOTH_RADIUS_M)
+    plain = flat_points(p, n, r, a)
+    near = d_edge < 0.002
+    assert near.sum() > 50 and not smooth[near].any() and not plain[near].any()
+    centre = d_edge > 0.015
+    assert smooth[centre].all() and plain[centre].all()
+    # never more permissive than a surface of radius SMOOTH_RADIUS_M allows: tolerant ⊇ plain
+    assert np.all(smooth | ~plain)
+
+
+@pytest.mark.parametrize("name", shipped_names())
+def test_shipped_objects_keep_the_plain_flat_face_test(name):
+    # their candidates (and every study of docs/tuning.md) are those of the plain test
+    from vgrasp.geometry.candidates import FEW_PAIRS
+
+    gen = CandidateGenerator(ObjectGeometry.from_spec(resolve_object(name)), MODEL, seed=0)
+    assert gen.smooth_radius is None and len(gen.pairs) >= FEW_PAIRS
+
+
+def test_a_round_mesh_gets_face_pairs_from_the_curvature_tolerant_test():
+    from vgrasp.geometry.candidates import FEW_PAIRS, SMOOTH_RADIUS_M
+
+    gen = CandidateGenerator(ObjectGeometry.from_spec(resolve_object("teddy")), MODEL, seed=0)
+    assert gen.smooth_radius == SMOOTH_RADIUS_M and len(gen.pairs) >= FEW_PAIRS
+    assert np.all(gen.flat[gen.pairs[:, 0]]) and np.all(gen.flat[gen.pairs[:, 1]])

@@ -90,6 +90,13 @@ SOURCES = ("antipodal", "approach", "recording", "file", "placed")
 #: precision and multi-finger grasps people use on objects of this size.
 PLACED_TYPES: tuple = ((1, ()), (2, ()), (1, (2,)), (1, (2, 3)), (1, (2, 3, 4)))
 
+#: Fewer antipodal pairs on faces than this and the flat-face test turns curvature-tolerant
+#: (:func:`flat_points`' ``smooth_radius``). 50: every shipped object has ≥ 222 with the plain test
+#: (so its candidates are unchanged), a round mesh such as pybullet_data's teddy has 1.
+FEW_PAIRS = 50
+#: R of the curvature-tolerant flat-face test: a fingertip pad (radius ~8–9 mm) rests on a surface at
+#: least this round as on a face. 1 cm: judgement call, the fingertip's own radius.
+SMOOTH_RADIUS_M = 0.01
 #: Widest antipodal pair (m) the placement solve puts the thumb's and each long finger's pads on,
 #: facing each other: measured on the default hand without an object (``place_pads`` on two points
 #: with opposite normals, six palm rolls): thumb–index solved up to 8.5 cm (5 of 6 at 8.75 cm),
@@ -127,7 +134,10 @@ class CandidateConfig(Config):
     edge_clearance_m, flat_angle_deg
         Pair points must be on a face: no sampled neighbour within ``edge_clearance_m`` (a
         fingertip's radius, ~1 cm, plus 2 mm) has a normal more than ``flat_angle_deg`` away.
-        A fingertip on an edge slides off in physics.
+        A fingertip on an edge slides off in physics. Where this leaves fewer than
+        :data:`FEW_PAIRS` antipodal pairs (a round mesh), the curvature-tolerant test of
+        :func:`flat_points` (R = :data:`SMOOTH_RADIUS_M`) is used instead
+        (:attr:`CandidateGenerator.smooth_radius`).
     preshape_margin
         An antipodal grasp starts pre-shaped: closed to this much (synergy units) short of the
         closure at which the thumb and index pads are as far apart as the pair is wide.
@@ -433,18 +443,29 @@ def sample_surface(geometry: ObjectGeometry, n: int, rng: np.random.Generator) -
 
 
 def flat_points(points: np.ndarray, normals: np.ndarray, radius: float, angle_deg: float,
-                query: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                query: tuple[np.ndarray, np.ndarray] | None = None, smooth_radius: float | None = None
+                ) -> np.ndarray:
     """(n,) bool: sampled points whose neighbours within ``radius`` all have normals within
     ``angle_deg`` of their own — points on a face, not on an edge or a corner (where a fingertip
     would slip off). A neighbour whose normal is within ``angle_deg`` of *opposite* is the far side
     of a wall thinner than ``radius`` (a tray's floor, a board, a mug's wall), not an edge, and does
     not count. ``query``: (points, normals) judged against the samples instead of the samples
-    themselves."""
+    themselves.
+
+    ``smooth_radius`` R (m), the curvature-tolerant test: a neighbour at distance d may also differ
+    by the d/R radians a round surface of radius R turns through there, so a surface at least as
+    round as R passes while an edge (a jump in the normal at small d) still fails
+    (:data:`SMOOTH_RADIUS_M`; None, the default, is the plain test)."""
     qp, qn = (points, normals) if query is None else query
     d = np.linalg.norm(points[None, :, :] - qp[:, None, :], axis=2)
     cosang = qn @ normals.T
     c = math.cos(math.radians(angle_deg))
-    bad = (d < radius) & (cosang < c) & (cosang > -c)
+    if smooth_radius is None:
+        bad = (d < radius) & (cosang < c) & (cosang > -c)
+    else:
+        allowed = np.minimum(math.radians(angle_deg) + d / smooth_radius, math.pi)
+        ang = np.arccos(np.clip(cosang, -1.0, 1.0))
+        bad = (d < radius) & (ang > allowed) & (cosang > -c)
     return ~bad.any(axis=1)
 
 
@@ -512,28 +533,38 @@ class CandidateGenerator:
         self.synergy = synergy_for(model)
         rng = np.random.default_rng(object_seed(self.seed, geometry.name, -1 & 0xFFFFFFFF))
         self.surface_points, self.surface_normals = sample_surface(geometry, self.config.surface_samples, rng)
-        self.flat = flat_points(self.surface_points, self.surface_normals, self.config.edge_clearance_m,
-                                self.config.flat_angle_deg)
-        pairs = antipodal_pairs(self.surface_points, self.surface_normals, self.config.antipodal_angle_deg,
-                                self.config.max_width_m, self.flat)
-        # and each face point with the point its inward normal leaves the object at (appended to the
-        # samples), when that one is on a face too: the pairs across thin walls
-        src, hit_p, hit_n = normal_ray_pairs(geometry, self.surface_points, self.surface_normals, self.flat,
-                                             self.config.antipodal_angle_deg, self.config.max_width_m)
-        keep = flat_points(self.surface_points, self.surface_normals, self.config.edge_clearance_m,
-                           self.config.flat_angle_deg, query=(hit_p, hit_n))
-        n0 = len(self.surface_points)
-        self.surface_points = np.concatenate([self.surface_points, hit_p[keep]])
-        self.surface_normals = np.concatenate([self.surface_normals, hit_n[keep]])
-        self.flat = np.concatenate([self.flat, np.ones(int(keep.sum()), bool)])
-        ray_pairs = np.stack([src[keep], n0 + np.arange(int(keep.sum()))], axis=1)
-        self.pairs = np.concatenate([pairs, ray_pairs.reshape(-1, 2)]).astype(int)
+        samples = self.surface_points, self.surface_normals
+        self.smooth_radius = None  # the plain flat-face test ...
+        self.surface_points, self.surface_normals, self.flat, self.pairs = self._face_pairs(*samples, None)
+        if len(self.pairs) < FEW_PAIRS:
+            # ... unless it leaves a round object (a teddy: 1 pair) almost no faces: the
+            # curvature-tolerant one (docs/physics_truth.md, "Meshes the project does not ship")
+            self.smooth_radius = SMOOTH_RADIUS_M
+            self.surface_points, self.surface_normals, self.flat, self.pairs = self._face_pairs(
+                *samples, self.smooth_radius)
         # the placement solve's approximate signed distance, from its own denser samples
         sdf_rng = np.random.default_rng(object_seed(self.seed, geometry.name, -2 & 0xFFFFFFFF))
         self.sdf = SurfaceSDF(*sample_surface(geometry, SDF_SAMPLES, sdf_rng))
         lo, hi = geometry.bounds
         self.centre = (lo + hi) / 2
         self.radius = float(np.linalg.norm(hi - lo) / 2)
+
+    def _face_pairs(self, points, normals, smooth_radius):
+        """(points, normals, flat, pairs): the samples' face points (:func:`flat_points`) and their
+        antipodal pairs, plus each face point with the point its inward normal leaves the object at
+        (appended to the samples) when that one is on a face too — the pairs across thin walls."""
+        cfg = self.config
+        flat = flat_points(points, normals, cfg.edge_clearance_m, cfg.flat_angle_deg, smooth_radius=smooth_radius)
+        pairs = antipodal_pairs(points, normals, cfg.antipodal_angle_deg, cfg.max_width_m, flat)
+        src, hit_p, hit_n = normal_ray_pairs(self.geometry, points, normals, flat, cfg.antipodal_angle_deg,
+                                             cfg.max_width_m)
+        keep = flat_points(points, normals, cfg.edge_clearance_m, cfg.flat_angle_deg, query=(hit_p, hit_n),
+                           smooth_radius=smooth_radius)
+        n0 = len(points)
+        ray_pairs = np.stack([src[keep], n0 + np.arange(int(keep.sum()))], axis=1)
+        return (np.concatenate([points, hit_p[keep]]), np.concatenate([normals, hit_n[keep]]),
+                np.concatenate([flat, np.ones(int(keep.sum()), bool)]),
+                np.concatenate([pairs, ray_pairs.reshape(-1, 2)]).astype(int))
 
     @cached_property
     def placed_pairs(self) -> np.ndarray:
