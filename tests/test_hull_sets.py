@@ -196,3 +196,25 @@ def test_pybullet_teddy_gets_placed_candidates():
     gen = CandidateGenerator(ObjectGeometry.from_spec(resolve_object("teddy")), default_hand(), None, 0)
     sources = [c.source for c in (gen.candidate(i) for i in range(8)) if c is not None]
     assert sources.count("placed") >= 3
+
+
+def test_a_degenerate_hull_grows_by_the_whole_growth():
+    """A flat body (qhull refuses its hull's planes) grows by a ball: every point within ``grow`` of it
+    is inside, so seams up to SEAM_GAP_M close there as they do between proper hulls."""
+    import manifold3d
+
+    from vgrasp.objects.mesh import _grown_hull
+
+    grow = SEAM_GAP_M / 2
+    square = np.array([[0, 0, 0], [0.02, 0, 0], [0.02, 0.02, 0], [0, 0.02, 0]], dtype=float)
+    out = _grown_hull(manifold3d, square, grow).to_mesh64()
+    from scipy.spatial import ConvexHull
+
+    planes = ConvexHull(np.asarray(out.vert_properties)[:, :3]).equations  # the grown body is convex
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(400, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    probes = square[rng.integers(4, size=400)] + 0.999 * grow * d  # around the corners, the worst case
+    probes = np.concatenate([probes, [[0.01, 0.01, 0.999 * grow], [0.01, 0.01, -0.999 * grow]]])
+    # (a ray-cast inside test is unreliable on a 50 µm slab: the exact half-spaces instead)
+    assert np.all(probes @ planes[:, :3].T + planes[:, 3] <= 1e-12)

@@ -334,13 +334,21 @@ def _unit_ball() -> np.ndarray:
     return np.asarray(trimesh.creation.icosahedron().vertices, dtype=float)
 
 
+#: The inradius of :func:`_unit_ball`'s icosahedron (≈ 0.795): its faces' distance from the centre. A
+#: hull grown by that icosahedron scaled by ``grow / ICOSAHEDRON_INRADIUS`` contains every point within
+#: ``grow`` of the hull (the icosahedron then contains the ball of radius ``grow``).
+ICOSAHEDRON_INRADIUS = float(np.min(np.einsum("ij,ij->i", trimesh.creation.icosahedron().face_normals,
+                                              trimesh.creation.icosahedron().triangles_center)))
+
+
 def _grown_hull(manifold3d, vertices: np.ndarray, grow: float):
     """The convex hull of ``vertices`` (V, 3) with every face plane moved ``grow`` (m) outward, as a
     manifold3d ``Manifold``: faces keep their normals and edges stay sharp (an edge contact takes the
     normal of one of its faces, as on any other mesh). A corner that would move more than
     :data:`GROWN_CORNER_CAP` × ``grow`` is bevelled there (cut by the hull grown by a ball of that
     radius). Where qhull refuses the planes (a degenerate hull), the hull grown by a ball of radius
-    ``grow`` (its Minkowski sum with an icosahedron) instead."""
+    ``grow`` instead (its Minkowski sum with an icosahedron that contains that ball,
+    :data:`ICOSAHEDRON_INRADIUS`, so seams up to ``2 · grow`` close there too)."""
     from scipy.spatial import ConvexHull, HalfspaceIntersection
 
     ball = _unit_ball()
@@ -350,7 +358,7 @@ def _grown_hull(manifold3d, vertices: np.ndarray, grow: float):
         cap = ConvexHull((vertices[:, None, :] + GROWN_CORNER_CAP * grow * ball[None]).reshape(-1, 3)).equations
         corners = HalfspaceIntersection(np.vstack([planes, cap]), vertices.mean(axis=0)).intersections
     except Exception:  # qhull's errors (flat or degenerate point sets) have no common public type
-        corners = (vertices[:, None, :] + grow * ball[None]).reshape(-1, 3)
+        corners = (vertices[:, None, :] + (grow / ICOSAHEDRON_INRADIUS) * ball[None]).reshape(-1, 3)
     return manifold3d.Manifold.hull_points(corners)
 
 
@@ -361,7 +369,11 @@ def outer_surface(mesh: trimesh.Trimesh, seam_gap: float = SEAM_GAP_M) -> tuple[
     with manifold3d (exact and robust on closed meshes; PyPI ``manifold3d``), after each convex body
     (volume ≥ :data:`CONVEX_VOLUME_RATIO` × its hull's, what it collides as) is replaced by its hull
     grown by ``seam_gap / 2`` (:func:`_grown_hull`) so that seams narrower than ``seam_gap`` close; a
-    body that is not convex enters as it is. Returns ``(union, "union", "")``. Never raises: when
+    body that is not convex enters as it is. (That convexity test is a fact about the input mesh, so it
+    uses the default ratio even when a :class:`~vgrasp.objects.decompose.DecompositionConfig` with
+    another ``convex_ratio`` decides what the object collides as: the geometry does not depend on the
+    collision settings, and a body it takes as convex differs from its hull by under 1 % of the
+    hull's volume.) Returns ``(union, "union", "")``. Never raises: when
     manifold3d is missing or the union is refused or not a closed outward-wound solid, returns
     ``(mesh, "bodies", why)``.
     """

@@ -36,7 +36,8 @@ from .urdf import object_urdf
 
 #: Bumped whenever the pipeline's output for the same inputs changes (part of the cache key).
 #: 2: a mesh of several bodies is the outer surface of their union (mass, geometry, visual).
-PIPELINE_VERSION = 2
+#: 3: a degenerate (flat) hull of such a set grows by the full SEAM_GAP_M / 2 (was 0.795 × it).
+PIPELINE_VERSION = 3
 #: Collision parts whose bounding box differs from the mesh's by more than this share of the mesh's
 #: size are refused: usually a collision file at the wrong scale or in another frame.
 PARTS_BOUNDS_TOL = 0.1
