@@ -347,3 +347,56 @@ def test_analysis_sweeps_the_torque_rule(serial_run, tmp_path):
                                     "torque_pad_radius_m", "torque_swing_m")))
     assert int(row["tp"]) == int(m.tp[0]) and int(row["fp"]) == int(m.fp[0])
     assert float(row["f1"]) == pytest.approx(float(m.f1[0])) and float(row["f1"]) <= f1
+
+
+# -- the physics squeeze on the sweep grid --------------------------------------------------------------
+def test_physics_squeeze_is_validated_and_absent_from_the_resume_key_when_not_swept(tmp_path):
+    base = 'name = "x"\nobjects = ["box"]\ncandidates = 2\n'
+    for bad in ("physics_squeeze = [0.0]", "physics_squeeze = [2.0, 2.0]", "physics_squeeze = [true]",
+                'physics_squeeze = [3.0]\n[protocol]\nsqueeze = "motors"'):
+        with pytest.raises(InputError, match="physics_squeeze"):
+            load_sweep_config(_write(tmp_path, base + bad + "\n"))
+    plain = load_sweep_config(_write(tmp_path, base))
+    assert "physics_squeeze" not in plain.manifest() and "physics_squeeze" not in plain.setup()
+    assert plain.truth_labels() == [("material", None)]
+    swept = load_sweep_config(_write(tmp_path, base + "physics_friction = ['material', 0.3]\n"
+                                     "physics_squeeze = [2.5, 5.0]\n"))
+    # the protocol's own 5 N keeps the plain labels; 2.5 N is appended to them
+    assert swept.truth_labels() == [("material@2.5N", 2.5), ("0.3@2.5N", 2.5), ("material", None), ("0.3", None)]
+    assert swept.setup()["physics_squeeze"] == [2.5, None]
+    assert swept.per_candidate_s() > plain.per_candidate_s()
+
+
+@pytest.mark.slow
+def test_sweep_over_the_physics_squeeze_presses_each_force_and_groups_by_it(serial_run, tmp_path):
+    """A second squeeze runs every candidate again pressing that force (measured back per pad), and
+    the analysis scores it as its own groups; the protocol's own squeeze gives the groups and records
+    of the sweep without the key."""
+    cfg, res, _, _ = serial_run
+    text = TINY.format(n=2).replace('physics_friction = ["material", 0.3]',
+                                    'physics_friction = ["material", 0.3]\nphysics_squeeze = [2.5, 5.0]')
+    sq = load_sweep_config(_write(tmp_path, text))
+    plain = load_sweep_config(_write(tmp_path, TINY.format(n=2)))
+    with SerialExecutor() as ex:
+        a = run_sweep(sq, tmp_path / "sq", ex, plots=False).analysis
+        b = run_sweep(plain, tmp_path / "plain", ex, plots=False).analysis
+    recs = [json.loads(line) for line in (tmp_path / "sq" / "candidates.jsonl").open()]
+    olds = [json.loads(line) for line in (tmp_path / "plain" / "candidates.jsonl").open()]
+    pads = []
+    for r, o in zip(recs, olds):
+        if r["candidate"] is None:
+            continue
+        assert set(r["truth"]) == {"material", "0.3", "material@2.5N", "0.3@2.5N"}
+        for key in ("material", "0.3"):
+            assert r["truth"][key] == o["truth"][key]
+            assert r["truth"][key + "@2.5N"]["squeeze_n"] == 2.5
+            assert r["truth"][key + "@2.5N"]["friction"] == r["truth"][key]["friction"]
+            pads += r["truth"][key + "@2.5N"].get("pad_forces_n", [])
+    assert pads and np.all(np.abs(np.array(pads) - 2.5) <= 0.2 * 2.5)
+    for g, info in b["groups"].items():  # the 5 N groups are the sweep without the key, plus the force
+        assert {k: v for k, v in a["groups"][g].items() if k != "physical_squeeze"} == info
+        assert a["groups"][g]["physical_squeeze"] == 5.0
+    at = {g: info for g, info in a["groups"].items() if g.endswith("@2.5N")}
+    assert set(at) == {g + "@2.5N" for g in b["groups"]}
+    assert all(info["physical_squeeze"] == 2.5 for info in at.values())
+    assert {k for k in best_json(a)} == {g for g, i in a["groups"].items() if i["material"] != "all"}

@@ -43,7 +43,7 @@ from .runner.store import manifest_hash
 from .units import GRAVITY
 from .validate.metrics import agreement, best_setting
 from .validate.physics_truth import TruthProtocol
-from .validate.pipeline import MATERIAL, Pipeline, friction_label
+from .validate.pipeline import MATERIAL, Pipeline, friction_label, truth_label
 
 #: Per-candidate cost estimates (s) that decide the task size (never a timing of the run itself: the
 #: batch size fixes the task keys, which must be the same when a run resumes). Measured here:
@@ -82,6 +82,16 @@ def _physics_frictions(value, name: str) -> tuple:
     if not out or len({friction_label(v) for v in out}) != len(out):
         raise ValueError(f"{name} must be distinct and non-empty, got {list(pf)}")
     return tuple(out)
+
+
+def _squeezes(value, name: str) -> tuple[float, ...]:
+    seq = (value,) if isinstance(value, (int, float)) else tuple(value) if isinstance(value, (list, tuple)) else None
+    if seq is None or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0)
+                          for v in seq):
+        raise ValueError(f"{name} must be a list of pad forces > 0 (N), got {value!r:.80}")
+    if len({float(v) for v in seq}) != len(seq):
+        raise ValueError(f"{name} must be distinct, got {list(seq)}")
+    return tuple(float(v) for v in seq)
 
 
 def _flags(value, name: str) -> tuple[bool, ...]:
@@ -150,7 +160,10 @@ class SweepConfig(Config):
     candidates : candidate indices per object (an index whose attempts all fail has no candidate);
     seed : candidate RNG seed; hand : "right" | "left" (shipped default hands);
     physics_friction : μ values the physics uses — ``"material"`` (each object's own μ) and/or
-    numbers; grid, protocol, candidate : :class:`SweepGrid`, :class:`TruthProtocol`,
+    numbers; physics_squeeze : the pads' commanded forces (N) the physics presses with, each run at
+    every physics friction — empty (the default) runs the protocol's ``squeeze_n`` alone, as a
+    sweep written before this key did; the pad squeeze only; grid, protocol, candidate :
+    :class:`SweepGrid`, :class:`TruthProtocol`,
     :class:`CandidateConfig`; batch : candidates per task (default from the cost estimates, so a
     task computes for ~0.3 s).
     """
@@ -163,28 +176,54 @@ class SweepConfig(Config):
     seed: int = integer(0, ge=0)
     hand: str = choice("right", ("right", "left"))
     physics_friction: tuple = custom((MATERIAL,), _physics_frictions)
+    physics_squeeze: tuple = custom((), _squeezes)
     grid: SweepGrid = table(SweepGrid)
     protocol: TruthProtocol = table(TruthProtocol)
     candidate: CandidateConfig = table(CandidateConfig)
     batch: int | None = integer(None, ge=1, optional=True)
 
+    def __post_init__(self):
+        if self.physics_squeeze and self.protocol.squeeze != "pads":
+            raise ConfigError(f"physics_squeeze needs the pad squeeze ([protocol] squeeze = \"pads\"), "
+                              f"got squeeze = {self.protocol.squeeze!r}")
+
     # -- derived ------------------------------------------------------------------------------------
+    @property
+    def squeezes(self) -> tuple:
+        """The physics squeezes as the pipeline takes them: ``None`` for the protocol's own
+        ``squeeze_n`` (its outcomes keep the plain friction labels), else the force in N."""
+        if not self.physics_squeeze:
+            return (None,)
+        return tuple(None if v == self.protocol.squeeze_n else v for v in self.physics_squeeze)
+
+    def truth_labels(self) -> list[tuple[str, float | None]]:
+        """``(record key, squeeze)`` per physics outcome of a candidate, in the order they are run and
+        grouped (:func:`~vgrasp.validate.pipeline.truth_label`)."""
+        return [(truth_label(f, sq), sq) for sq in self.squeezes for f in self.physics_friction]
+
     def per_candidate_s(self) -> float:
         """Estimated compute time of one candidate (s), from the constants above."""
-        return EST_GEOMETRY_S + len(self.physics_friction) * (EST_WORLD_S + self.protocol.total_steps * EST_STEP_S)
+        runs = len(self.physics_friction) * len(self.squeezes)
+        return EST_GEOMETRY_S + runs * (EST_WORLD_S + self.protocol.total_steps * EST_STEP_S)
 
     def batch_size(self) -> int:
         return self.batch if self.batch is not None else batch_size_for(self.per_candidate_s())
 
     def setup(self) -> dict:
         """What a worker needs to evaluate a candidate (JSON-able)."""
-        return {"hand": self.hand, "seed": self.seed, "candidate": asdict(self.candidate),
-                "protocol": asdict(self.protocol), "physics_friction": list(self.physics_friction)}
+        d = {"hand": self.hand, "seed": self.seed, "candidate": asdict(self.candidate),
+             "protocol": asdict(self.protocol), "physics_friction": list(self.physics_friction)}
+        if self.physics_squeeze:  # absent when empty: a sweep written before the key keeps its resume key
+            d["physics_squeeze"] = list(self.squeezes)
+        return d
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "objects": list(self.objects), "candidates": self.candidates, "seed": self.seed,
-                "hand": self.hand, "physics_friction": list(self.physics_friction), "grid": asdict(self.grid),
-                "protocol": asdict(self.protocol), "candidate": asdict(self.candidate), "batch": self.batch_size()}
+        d = {"name": self.name, "objects": list(self.objects), "candidates": self.candidates, "seed": self.seed,
+             "hand": self.hand, "physics_friction": list(self.physics_friction), "grid": asdict(self.grid),
+             "protocol": asdict(self.protocol), "candidate": asdict(self.candidate), "batch": self.batch_size()}
+        if self.physics_squeeze:
+            d["physics_squeeze"] = list(self.physics_squeeze)
+        return d
 
     def manifest(self) -> dict:
         """Everything that determines the stored results (the store's resume key)."""
@@ -235,7 +274,8 @@ def _pipeline(setup: dict) -> Pipeline:
 
 def sweep_item(index: int, object_name: str, setup: dict) -> dict:
     """One candidate of one object (runs in a worker; module-level so workers can import it)."""
-    return _pipeline(setup).run_index(object_name, index, setup["physics_friction"])
+    return _pipeline(setup).run_index(object_name, index, setup["physics_friction"],
+                                      tuple(setup.get("physics_squeeze", (None,))))
 
 
 def build_tasks(config: SweepConfig) -> list[Task]:
@@ -298,7 +338,9 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     """Verdicts of every setting for every candidate, scored against physics per group.
 
     A group is a material (the objects' material names) at one physics friction: ``"wood"`` for
-    the material's own μ, ``"wood@0.3"`` for a numeric one. Returns (and writes to ``out`` when given:
+    the material's own μ, ``"wood@0.3"`` for a numeric one; at a physics squeeze other than the
+    protocol's ``squeeze_n`` the force follows (``"wood@8N"``, ``"wood@0.3@8N"``; every group then
+    has ``physical_squeeze``, N). Returns (and writes to ``out`` when given:
     ``metrics.csv``, ``candidates.jsonl``, ``summary.json``, plots) a dict with ``groups`` →
     ``{group: {"best": {...}, "default": {...}, "default_grid": {...}, "candidates", "stable",
     "physical_friction"}}``: ``default`` is the shipped default configuration (``GraspConfig()``,
@@ -318,7 +360,8 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
         grasped = evaluate_settings(batch, grid, config.grid.collinear_area).grasped
     else:
         grasped = np.zeros((0, len(grid)), bool)
-    labels = [friction_label(v) for v in config.physics_friction]
+    runs = config.truth_labels()
+    labels = [key for key, _ in runs]
     materials = np.array([r["material"] for r in recs])
     shipped = {label: _shipped_default(batch, recs, materials, label) for label in labels}
     verdict_s = time.perf_counter() - t0
@@ -328,7 +371,7 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     # the rows keep their columns in the order they had; the torque keys come last
     plain = [{k: v for k, v in st.items() if k not in TORQUE_KEYS} for st in setting]
     extra = [{k: st[k] for k in TORQUE_KEYS} for st in setting]
-    for label in labels:
+    for label, squeeze in runs:
         for mat in sorted(set(materials.tolist())) + [POOLED]:
             m = np.ones(len(recs), bool) if mat == POOLED else materials == mat
             if not m.any():
@@ -336,7 +379,7 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
             truth = np.array([recs[i]["truth"][label]["stable"] for i in np.nonzero(m)[0]], dtype=bool)
             mus = {float(recs[i]["truth"][label]["friction"]) for i in np.nonzero(m)[0]}
             mu_phys = mus.pop() if len(mus) == 1 else None  # pooled over materials at their own μ: mixed
-            g = mat if label == MATERIAL else f"{mat}@{float(label):g}"
+            g = mat + label[len(MATERIAL):] if label.startswith(MATERIAL) else f"{mat}@{_friction_group(label)}"
             a = agreement(grasped[m], truth)
             b = best_setting(a)
             f1, pr, rc, acc = a.f1, a.precision, a.recall, a.accuracy
@@ -355,6 +398,9 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
                          # "best" is only the most-rejecting setting) or when the best accepts nothing
                          "supported": bool(truth.any()) and int(a.tp[b] + a.fp[b]) > 0,
                          **(extra[b] if torque else {})},
+                # only when the sweep sweeps the squeeze, so a sweep without it writes the summary it wrote
+                **({"physical_squeeze": config.protocol.squeeze_n if squeeze is None else squeeze}
+                   if config.physics_squeeze else {}),
                 "default": _metrics(sd, 0),
                 "default_grid": None if d is None else _row(setting[d], a, d, torque),
                 "_f1": f1, "_pr": pr, "_rc": rc,
@@ -376,6 +422,13 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
             result["plots"] = _plots(config, grid, groups, out)
         (out / SUMMARY_FILE).write_text(json.dumps(result, indent=1) + "\n")
     return result
+
+
+def _friction_group(label: str) -> str:
+    """A numeric truth label's group suffix: ``"0.3"`` → ``"0.3"``, ``"0.3@8N"`` → ``"0.3@8N"``
+    (the μ as ``%g``)."""
+    mu, _, squeeze = label.partition("@")
+    return f"{float(mu):g}" + (f"@{squeeze}" if squeeze else "")
 
 
 def _row(s: dict, a, i: int, torque: bool = False) -> dict:
@@ -484,10 +537,15 @@ def _same_torque(grid: SettingsGrid, b: dict) -> np.ndarray:
             & (grid.torque_swing_m == b["torque_swing_m"]))
 
 
+def _squeeze_of(info: dict) -> dict:
+    """A group's ``physical_squeeze`` for the JSON objects, when the sweep sweeps the squeeze."""
+    return {"physical_squeeze": info["physical_squeeze"]} if "physical_squeeze" in info else {}
+
+
 def pooled_json(analysis: dict) -> dict:
     """The pooled groups (every material together) per physics friction: ``{"all": {...}, "all@0.3": ...}``."""
     return {g: {**info["best"], "physical_friction": info["physical_friction"], "candidates": info["candidates"],
-                "stable": info["stable"]}
+                "stable": info["stable"], **_squeeze_of(info)}
             for g, info in analysis["groups"].items() if info["material"] == POOLED}
 
 
@@ -495,7 +553,7 @@ def default_json(analysis: dict) -> dict:
     """The ``default`` object of ``vgrasp sweep --json``: the shipped default configuration's
     metrics for every group of ``best`` and ``pooled``."""
     return {g: {**info["default"], "physical_friction": info["physical_friction"], "candidates": info["candidates"],
-                "stable": info["stable"]} for g, info in analysis["groups"].items()}
+                "stable": info["stable"], **_squeeze_of(info)} for g, info in analysis["groups"].items()}
 
 
 def best_json(analysis: dict) -> dict:
@@ -510,7 +568,7 @@ def best_json(analysis: dict) -> dict:
                   "accuracy": b["accuracy"], "physical_friction": info["physical_friction"],
                   "friction_ratio": b["friction_ratio"], "candidates": info["candidates"], "stable": info["stable"],
                   "supported": b["supported"], "angle_mode": b["angle_mode"],
-                  **{k: b[k] for k in TORQUE_KEYS if k in b}}
+                  **{k: b[k] for k in TORQUE_KEYS if k in b}, **_squeeze_of(info)}
     return out
 
 

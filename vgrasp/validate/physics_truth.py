@@ -352,15 +352,22 @@ class TruthWorld:
         return self.hand, on
 
     # -- one candidate ------------------------------------------------------------------------------
-    def run(self, spec: ObjectSpec, candidate, friction: float, synergy=None) -> TruthResult:
+    def run(self, spec: ObjectSpec, candidate, friction: float, synergy=None,
+            squeeze_n: float | None = None) -> TruthResult:
         """Run the protocol on ``candidate`` (a :class:`~vgrasp.geometry.candidates.GraspCandidate`,
         object frame) with the object's friction set to ``friction``.
 
         ``synergy`` : the hand's :class:`~vgrasp.geometry.candidates.ClosingSynergy` (default: the
-        model's) — the overshoot direction.
+        model's) — the overshoot direction. ``squeeze_n`` : the pads' commanded normal force for this
+        run (N; default the protocol's ``squeeze_n``; the pad squeeze only).
         """
         if not (math.isfinite(friction) and friction >= 0):
             raise ValueError(f"friction must be a finite number >= 0, got {friction}")
+        if squeeze_n is not None:
+            if self.protocol.squeeze != "pads":
+                raise ValueError(f"squeeze_n needs the pad squeeze, the protocol's is {self.protocol.squeeze!r}")
+            if isinstance(squeeze_n, bool) or not (math.isfinite(squeeze_n) and squeeze_n > 0):
+                raise ValueError(f"squeeze_n must be a finite number > 0 (N), got {squeeze_n}")
         from ..geometry.candidates import synergy_for
 
         t0 = time.perf_counter()
@@ -395,7 +402,7 @@ class TruthWorld:
         if pads_mode:
             sq = PadSqueeze(hand)
             forces_cmd = np.zeros(5)
-            forces_cmd[pad_on] = p.squeeze_n
+            forces_cmd[pad_on] = p.squeeze_n if squeeze_n is None else float(squeeze_n)
             sq.squeeze(forces_cmd)
             n_ramp, n_avg = max(1, n_close // 2), max(1, min(n_close, p.steps(PAD_FORCE_AVERAGE_S)))
 

@@ -44,6 +44,14 @@ def friction_label(label) -> str:
     return MATERIAL if label == MATERIAL else repr(float(label))
 
 
+def truth_label(label, squeeze_n: float | None = None) -> str:
+    """The key of a physics outcome at a friction label and a pad squeeze: :func:`friction_label`
+    for the protocol's own squeeze (``None``), else with ``"@<N>N"`` appended (``"material@8N"``,
+    ``"0.3@2.5N"``)."""
+    key = friction_label(label)
+    return key if squeeze_n is None else f"{key}@{float(squeeze_n):g}N"
+
+
 class Pipeline:
     """Geometry + physics per candidate for one hand, candidate config, protocol and seed.
 
@@ -88,8 +96,10 @@ class Pipeline:
         return hit
 
     def run_candidate(self, name: str, candidate: GraspCandidate | None, frictions: Sequence = (MATERIAL,),
-                      physics: bool = True) -> dict:
-        """JSON record of one candidate: pose, per-finger contacts, physics outcome per μ label."""
+                      physics: bool = True, squeezes: Sequence = (None,)) -> dict:
+        """JSON record of one candidate: pose, per-finger contacts, physics outcome per μ label and
+        pad squeeze (``None``: the protocol's own; keys :func:`truth_label`; an outcome at another
+        squeeze also records its ``squeeze_n``)."""
         obj = self.object(name)
         out = {"object": name, "index": None if candidate is None else candidate.index, "material": obj.material,
                "mass": obj.mass, "candidate": None, "contacts": None, "truth": {}}
@@ -100,18 +110,20 @@ class Pipeline:
         out["candidate"] = candidate.to_dict()
         out["contacts"] = finger_contacts_to_dict(fc)
         if physics:
-            for label in frictions:
-                mu = obj.physics_friction(label)
-                res = self.world.run(obj.spec, candidate, mu, obj.generator.synergy)
-                out["truth"][friction_label(label)] = {"friction": mu, **res.to_dict()}
+            for squeeze in squeezes:
+                for label in frictions:
+                    mu = obj.physics_friction(label)
+                    res = self.world.run(obj.spec, candidate, mu, obj.generator.synergy, squeeze_n=squeeze)
+                    extra = {} if squeeze is None else {"squeeze_n": float(squeeze)}
+                    out["truth"][truth_label(label, squeeze)] = {"friction": mu, **extra, **res.to_dict()}
         return out
 
-    def run_index(self, name: str, index: int, frictions: Sequence = (MATERIAL,)) -> dict:
+    def run_index(self, name: str, index: int, frictions: Sequence = (MATERIAL,), squeezes: Sequence = (None,)) -> dict:
         """Candidate ``index`` of object ``name`` generated, evaluated, and run in physics."""
         cand = self.object(name).generator.candidate(int(index))
-        rec = self.run_candidate(name, cand, frictions)
+        rec = self.run_candidate(name, cand, frictions, squeezes=squeezes)
         rec["index"] = int(index)
         return rec
 
 
-__all__ = ["MATERIAL", "ObjectSetup", "Pipeline", "friction_label"]
+__all__ = ["MATERIAL", "ObjectSetup", "Pipeline", "friction_label", "truth_label"]
