@@ -20,6 +20,8 @@ physics-μ group (docs/tuning.md, "What rules on contacts reach"):
   normal with friction inside its cone and soft-finger torsion (2/3)·μ·N·a; every resting contact
   (force 0) and the palm push back as rigid supports with any normal force; can they balance the
   weight at the contacts' current positions?
+* ``static equilibrium, pads 0–2×`` — the same with each pad's normal force free between 0 and
+  twice the finger force: a hand that shares the load among its pads.
 
 ``--plot PNG`` draws the table as grouped bars, with ``--ceiling`` (the F1 a deterministic rule
 could reach against the truth, from ``truth_repeatability.py``) as a line over the materials' μ
@@ -61,46 +63,49 @@ def best(pred: np.ndarray, truth: np.ndarray) -> tuple[float, int]:
     return float(a.f1[i]), i
 
 
-def static_equilibrium(points, normals, forces, friction, load, com, pad_force) -> bool:
-    """Feasibility of the truth's premise at the contacts' current positions (module docstring)."""
+def static_equilibrium(points, normals, forces, friction, load, com, pad_force, spread=(1.0, 1.0)) -> bool:
+    """Feasibility of the truth's premise at the contacts' current positions (module docstring).
+
+    ``spread`` (lo, hi): each pad's normal force may lie anywhere in [lo, hi] × ``pad_force`` instead
+    of exactly at it (``(1, 1)``, the truth's premise; ``(0, 2)`` lets the pads share the load as a
+    hand that regulates its forces would)."""
     p = np.asarray(points, float).reshape(-1, 3)
     n_out = np.asarray(normals, float).reshape(-1, 3)
     f = np.asarray(forces, float)
+    if len(p) == 0:
+        return False
     pad = ~(f == 0.0)
     fp = np.where(np.isnan(f), pad_force, f)
+    # every contact's friction-cone edge wrenches (a unit of weight on an edge is a unit of normal
+    # force with friction inside the pyramid), one torque scale (the largest lever arm) for all; the
+    # resting contacts and the palm are rigid supports (free non-negative weights); a pad's edge
+    # weights sum to its normal force, which is fixed (or bounded by ``spread``), and it adds a
+    # torsion moment up to γ·N about its normal, γ = (2/3)·a·μ
+    g = primitive_wrenches(p, n_out, friction, com, CONE_EDGES)
     scale = max(float(np.linalg.norm(p - com, axis=1).max()), 1e-6)
-    # every contact's friction-cone edge wrenches, one torque scale (the largest lever arm) for all
-    g_all = primitive_wrenches(p, n_out, friction, com, CONE_EDGES)
-    edges = [g_all[:, i * CONE_EDGES:(i + 1) * CONE_EDGES] for i in range(len(p))]
-    n_in = -n_out[pad]
-    normal_w = np.concatenate([n_in, np.cross(p[pad] - com, n_in) / scale], axis=1)  # (k, 6)
-    # rigid supports: the edges with free non-negative weights; pads: the fixed normal force's wrench,
-    # plus their edges' tangential parts μ·d_e with weights summing to at most N (so |t| ≤ μN), and
-    # torsion moments up to γ·N about the inward normal, γ = (2/3)·a·μ
-    cols = [edges[i] for i in np.nonzero(~pad)[0]] or [np.zeros((6, 0))]
-    k = int(pad.sum())
-    for j, i in enumerate(np.nonzero(pad)[0]):
-        cols.append(edges[i] - normal_w[j][:, None])
+    pads = np.nonzero(pad)[0]
     gamma = SOFT_FINGER_FACTOR * PAD_CONTACT_RADIUS_M * friction
-    for j in range(k):
-        t = np.concatenate([np.zeros(3), n_in[j] / scale])[:, None]
+    cols = [g]
+    for i in pads:
+        t = np.concatenate([np.zeros(3), -n_out[i] / scale])[:, None]
         cols.append(np.concatenate([t, -t], axis=1))
     a_eq = np.concatenate(cols, axis=1)
     nv = a_eq.shape[1]
-    off = int((~pad).sum()) * CONE_EDGES
-    a_ub = np.zeros((2 * k, nv))
-    b_ub = np.zeros(2 * k)
-    for i in range(k):
-        a_ub[i, off + i * CONE_EDGES: off + (i + 1) * CONE_EDGES] = 1.0
-        b_ub[i] = fp[pad][i]
-        a_ub[k + i, off + k * CONE_EDGES + 2 * i: off + k * CONE_EDGES + 2 * i + 2] = 1.0
-        b_ub[k + i] = gamma * fp[pad][i]
-    fixed = (normal_w * fp[pad][:, None]).sum(axis=0) if k else np.zeros(6)
-    b_eq = -(fixed + np.concatenate([np.asarray(load, float), np.zeros(3)]))
-    if nv == 0:
-        return bool(np.allclose(b_eq, 0))
-    res = linprog(np.zeros(nv), A_ub=a_ub if k else None, b_ub=b_ub if k else None, A_eq=a_eq, b_eq=b_eq,
-                  bounds=[(0, None)] * nv, method="highs")
+    a_ub, b_ub = [], []
+    lo, hi = spread
+    for j, i in enumerate(pads):
+        row = np.zeros(nv)
+        row[i * CONE_EDGES:(i + 1) * CONE_EDGES] = 1.0
+        a_ub += [row, -row]
+        b_ub += [hi * fp[i], -lo * fp[i]]
+        tors = np.zeros(nv)
+        tors[len(p) * CONE_EDGES + 2 * j: len(p) * CONE_EDGES + 2 * j + 2] = 1.0
+        tors[i * CONE_EDGES:(i + 1) * CONE_EDGES] = -gamma
+        a_ub.append(tors)
+        b_ub.append(0.0)
+    b_eq = -np.concatenate([np.asarray(load, float), np.zeros(3)])
+    res = linprog(np.zeros(nv), A_ub=np.array(a_ub) if a_ub else None, b_ub=np.array(b_ub) if b_ub else None,
+                  A_eq=a_eq, b_eq=b_eq, bounds=[(0, None)] * nv, method="highs")
     return res.status == 0
 
 
@@ -131,9 +136,10 @@ def main(argv=None) -> int:
                                       cfg.grid.angle_mode)
     labels = list(recs[0]["truth"])
     print(f"{len(recs)} candidates of {a.run_dir}; best F1 per physics-μ group")
-    print(f"{'family':24s} " + " ".join(f"{lb:>9s}" for lb in labels))
+    print(f"{'family':36s} " + " ".join(f"{lb:>9s}" for lb in labels))
     rows: dict[str, list[str]] = {k: [] for k in ("grid", "grid × protocol loads", "grid, μ as a ratio",
-                                                  "torque grid", "static equilibrium")}
+                                                  "torque grid", "static equilibrium",
+                                                  "static equilibrium, pads 0–2×")}
     for label in labels:
         truth = np.array([r["truth"][label]["stable"] for r in recs], dtype=bool)
         mus = np.array([r["truth"][label]["friction"] for r in recs])
@@ -156,22 +162,24 @@ def main(argv=None) -> int:
                                                   material=r["material"], com=tuple(coms[r["object"]].tolist())),
                                   c).grasped for fc, r, mu in zip(fcs, recs, mus)])
         rows["torque grid"].append(best(np.array(cols, dtype=bool).T, truth)[0])
-        eq = []
-        for r, mu in zip(recs, mus):
-            c = r["contacts"]
-            pts, nrm = list(c["points"]), list(c["normals"])
-            frc = [math.nan if v is None else v for v in c["forces"]]
-            if c["palm"]:
-                pts.append(c["palm"]["point"])
-                nrm.append(c["palm"]["normal"])
-                frc.append(0.0)
-            eq.append(len(c["fingers"]) >= 2 and static_equilibrium(
-                pts, nrm, frc, mu, (0.0, 0.0, -r["mass"] * GRAVITY), coms[r["object"]], GraspConfig().finger_force))
-        am = agreement(np.array(eq, dtype=bool)[:, None], truth)
-        rows["static equilibrium"].append(float(am.f1[0]))
-        rows.setdefault("static equilibrium P / R", []).append(f"{am.precision[0]:.2f}/{am.recall[0]:.2f}")
+        for family, spread in (("static equilibrium", (1.0, 1.0)), ("static equilibrium, pads 0–2×", (0.0, 2.0))):
+            eq = []
+            for r, mu in zip(recs, mus):
+                c = r["contacts"]
+                pts, nrm = list(c["points"]), list(c["normals"])
+                frc = [math.nan if v is None else v for v in c["forces"]]
+                if c["palm"]:
+                    pts.append(c["palm"]["point"])
+                    nrm.append(c["palm"]["normal"])
+                    frc.append(0.0)
+                eq.append(len(c["fingers"]) >= 2 and static_equilibrium(
+                    pts, nrm, frc, mu, (0.0, 0.0, -r["mass"] * GRAVITY), coms[r["object"]],
+                    GraspConfig().finger_force, spread))
+            am = agreement(np.array(eq, dtype=bool)[:, None], truth)
+            rows[family].append(float(am.f1[0]))
+            rows.setdefault(f"{family} P / R", []).append(f"{am.precision[0]:.2f}/{am.recall[0]:.2f}")
     for k, v in rows.items():
-        print(f"{k:24s} " + " ".join(f"{x:>9.3f}" if isinstance(x, float) else f"{x:>9s}" for x in v))
+        print(f"{k:36s} " + " ".join(f"{x:>9.3f}" if isinstance(x, float) else f"{x:>9s}" for x in v))
     if a.plot:
         plot(a.plot, labels, {k: v for k, v in rows.items() if all(isinstance(x, float) for x in v)}, a.ceiling)
     return 0
