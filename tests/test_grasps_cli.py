@@ -69,8 +69,25 @@ def test_rules_only_and_flags(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("args, needle", [(("no_such_object",), "no_such_object"), (("box", "--n", "0"), "--n")])
+@pytest.mark.parametrize("args, needle", [(("no_such_object",), "no_such_object"), (("box", "--n", "0"), "--n"),
+                                          (("box", "--squeeze", "0"), "--squeeze")])
 def test_bad_input_is_one_line_exit_2(args, needle):
     r = _run(*args)
     lines = [ln for ln in r.stderr.splitlines() if not ln.startswith("pybullet build time")]
     assert r.returncode == 2 and len(lines) == 1 and needle in lines[0] and r.stdout == ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("flags, rules_n, pads_n", [(("--finger-force", "2.5"), 2.5, 2.5),
+                                                    (("--squeeze", "8"), 5.0, 8.0)])
+def test_the_truth_presses_the_rules_finger_force_unless_told(tmp_path, flags, rules_n, pads_n):
+    """The physics squeeze defaults to the rules' finger force (one premise for both); --squeeze sets it
+    apart. The pads measure it back."""
+    r = _run("sphere", "--n", "3", "--seed", "1", "--json", "--out", str(tmp_path / "o"), *flags)
+    assert r.returncode == 0, r.stderr
+    obj = json.loads(r.stdout)
+    assert obj["rules"]["finger_force"] == rules_n and obj["squeeze_n"] == pads_n
+    recs = [json.loads(line) for line in (tmp_path / "o" / "candidates.jsonl").read_text().splitlines()]
+    pads = [f for rec in recs for t in rec["truth"].values() for f in t.get("pad_forces_n", [])]
+    assert pads and all(abs(f - pads_n) <= 0.2 * pads_n for f in pads)
+    assert all(set(rec["truth"]) == {f"material@{pads_n:g}N"} for rec in recs)

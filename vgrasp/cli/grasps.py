@@ -47,6 +47,9 @@ def register(subparsers) -> None:
                    help="geometry-only normal force per finger (default 5)")
     p.add_argument("--physics-friction", type=policy.number(0), metavar="MU",
                    help="μ in physics (default: the material's μ)")
+    p.add_argument("--squeeze", type=policy.number(0, open_min=True), metavar="N",
+                   help="the ground truth's commanded normal force per pad, N (default: the rules' finger force, "
+                   "so the rules and the physics press alike; 5 unless --finger-force or --config says otherwise)")
     p.add_argument("--no-physics", action="store_true", help="rules only (no ground truth)")
     p.add_argument("--pad-torsion", choices=PAD_TORSIONS, default=None,
                    help="the ground truth's pads: soft fingers resisting (2/3)·μ·N·a about their normals, or "
@@ -92,6 +95,8 @@ def run(args) -> int:
         cfg = _config(args, obj.spec.material)
         props = ObjectProps(obj.mass, None, obj.material, tuple(obj.geometry.com.tolist()))
         label = MATERIAL if args.physics_friction is None else args.physics_friction
+        squeeze = float(args.squeeze if args.squeeze is not None else cfg.finger_force)
+        squeezes = (None if squeeze == protocol.squeeze_n else squeeze,)  # None: the protocol's own
 
         if args.poses:
             path = Path(args.poses)
@@ -113,7 +118,7 @@ def run(args) -> int:
                 if cand is None:
                     update(k + 1, len(items))
                     continue
-                rec = pipe.run_candidate(args.object, cand, (label,), physics=not args.no_physics)
+                rec = pipe.run_candidate(args.object, cand, (label,), physics=not args.no_physics, squeezes=squeezes)
                 from ..geometry.fcl_contacts import finger_contacts_from_dict
 
                 ex = evaluate(finger_contacts_from_dict(rec["contacts"]), props, cfg)
@@ -143,7 +148,8 @@ def run(args) -> int:
     summary.update({"material": obj.material, "mass_kg": obj.mass, "surface": obj.geometry.surface, "tried": len(items),
                     "rules": {"angle_deg": cfg.material_values(obj.material)[0], "pairing": cfg.pairing,
                               "friction": cfg.material_values(obj.material)[1], "finger_force": cfg.finger_force},
-                    "physics_friction": obj.physics_friction(label), "seed": args.seed})
+                    "physics_friction": obj.physics_friction(label), "seed": args.seed,
+                    "squeeze_n": None if args.no_physics else squeeze})
     if out is not None:
         with out.file("candidates.jsonl").open("w") as fh:
             for r in records:
@@ -166,7 +172,8 @@ def run(args) -> int:
         print_json(summary)
         return 0
     surface = "" if obj.geometry.surface == "mesh" else f", surface: {obj.geometry.surface} (docs/objects.md)"
-    print(f"{obj.spec.name} ({obj.material}, {obj.mass * 1000:.0f} g{surface}): {summary['candidates']} candidates "
+    pressed = "" if args.no_physics else f", physics pads {squeeze:g} N"
+    print(f"{obj.spec.name} ({obj.material}, {obj.mass * 1000:.0f} g{surface}{pressed}): {summary['candidates']} candidates "
           f"of {len(items)} tried, {summary['accepted']} accepted by the rules"
           + f", {summary['force_closure']} force-closure"
           + ("" if args.no_physics else
