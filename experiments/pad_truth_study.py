@@ -23,6 +23,7 @@ from vgrasp.rules import ObjectProps, evaluate
 from vgrasp.units import GRAVITY
 from vgrasp.validate import TruthProtocol, TruthWorld
 from vgrasp.validate.metrics import agreement
+from vgrasp.validate.physics_truth import PAD_FORCE_TOLERANCE
 
 #: Written when the engine's default was the seed's all-pairs 90° fixed (now the preset ``seed001``);
 #: docs/physics_truth.md quotes the first and the third. The shipped default is the fourth.
@@ -74,7 +75,9 @@ def main() -> None:
             print(" | ".join(parts))
     pads = np.array([f for r in rows for f in r["pads_pads"]])
     if len(pads):
-        print(f"pads: {len(pads)}, within ±20 % of 5 N: {np.mean(np.abs(pads - 5.0) <= 1.0):.2f}, "
+        n = TruthProtocol().squeeze_n
+        print(f"pads: {len(pads)}, within ±{PAD_FORCE_TOLERANCE:.0%} of {n:g} N: "
+              f"{np.mean(np.abs(pads - n) <= PAD_FORCE_TOLERANCE * n):.2f}, "
               f"median {np.median(pads):.3f} N")
 
 

@@ -39,7 +39,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from rule_families import protocol_loads
-from run_records import judged, missing, object_coms, read_records
+from run_records import F1_TARGET, judged, missing, object_coms, outcome_name, read_records, squeeze_of
 from vgrasp.config import PAD_CONTACT_RADIUS_M, SOFT_FINGER_FACTOR, GraspConfig
 from vgrasp.geometry.closure import primitive_wrenches
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
@@ -69,6 +69,9 @@ def static_equilibrium(points, normals, forces, friction, load, com, pad_force, 
     ``spread`` (lo, hi): each pad's normal force may lie anywhere in [lo, hi] × ``pad_force`` instead
     of exactly at it (``(1, 1)``, the truth's premise; ``(0, 2)`` lets the pads share the load as a
     hand that regulates its forces would)."""
+    lo, hi = spread
+    if not 0 <= lo <= hi:
+        raise ValueError(f"spread must be (lo, hi) with 0 <= lo <= hi, got {spread}")
     p = np.asarray(points, float).reshape(-1, 3)
     n_out = np.asarray(normals, float).reshape(-1, 3)
     f = np.asarray(forces, float)
@@ -92,7 +95,6 @@ def static_equilibrium(points, normals, forces, friction, load, com, pad_force, 
     a_eq = np.concatenate(cols, axis=1)
     nv = a_eq.shape[1]
     a_ub, b_ub = [], []
-    lo, hi = spread
     for j, i in enumerate(pads):
         row = np.zeros(nv)
         row[i * CONE_EDGES:(i + 1) * CONE_EDGES] = 1.0
@@ -172,9 +174,11 @@ def main(argv=None) -> int:
                     pts.append(c["palm"]["point"])
                     nrm.append(c["palm"]["normal"])
                     frc.append(0.0)
+                # the pads press what this outcome's physics pressed (the protocol's squeeze unless
+                # the sweep put another on its grid)
                 eq.append(len(c["fingers"]) >= 2 and static_equilibrium(
                     pts, nrm, frc, mu, (0.0, 0.0, -r["mass"] * GRAVITY), coms[r["object"]],
-                    GraspConfig().finger_force, spread))
+                    squeeze_of(r["truth"][label], cfg.protocol.squeeze_n), spread))
             am = agreement(np.array(eq, dtype=bool)[:, None], truth)
             rows[family].append(float(am.f1[0]))
             rows.setdefault(f"{family} P / R", []).append(f"{am.precision[0]:.2f}/{am.recall[0]:.2f}")
@@ -192,14 +196,14 @@ def plot(path: Path, labels: list[str], rows: dict[str, list[float]], ceiling: f
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = ["materials' μ" if lb == "material" else f"μ {float(lb):g}" for lb in labels]
+    names = [outcome_name(lb) for lb in labels]
     order = sorted(range(len(labels)), key=lambda i: (labels[i] != "material", labels[i]))
     fig, ax = plt.subplots(figsize=(8, 4.2), dpi=110)
     width = 0.8 / len(rows)
     for j, (fam, vals) in enumerate(rows.items()):
         xs = [k + (j - (len(rows) - 1) / 2) * width for k in range(len(order))]
         ax.bar(xs, [vals[i] for i in order], width, label=fam)
-    ax.axhline(0.9, color="k", lw=0.8, ls=":", label="target 0.9")
+    ax.axhline(F1_TARGET, color="k", lw=0.8, ls=":", label=f"target {F1_TARGET:g}")
     if ceiling is not None:
         ax.plot([-0.45, 0.45], [ceiling, ceiling], color="crimson", lw=2,
                 label=f"truth's repeatability ceiling ({ceiling:.3f})")

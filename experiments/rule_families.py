@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from run_records import judged, missing, object_coms, read_records
+from vgrasp.sweep import POOLED, group_name
 from vgrasp.config import TORQUE_SWING_M, GraspConfig, preset
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.rules import ObjectProps, evaluate
@@ -99,7 +100,7 @@ def families(run_dir: Path, loads: str = "gravity") -> dict:
                     ok = evaluate(fc, obj, cfg).grasped
                 pred.append(bool(ok))
                 truth.append(bool(t["stable"]))
-            groups["all" if label == "material" else f"all@{float(label):g}"] = _metrics(pred, truth)
+            groups[group_name(POOLED, label)] = _metrics(pred, truth)
         out["families"][fam] = {"config": {k: v for k, v in cfg.to_dict().items() if k != "materials"},
                                 "groups": groups, "seconds": time.perf_counter() - t0}
     return out

@@ -12,9 +12,14 @@ from pathlib import Path
 
 from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.sweep import RECORDS_FILE
-from vgrasp.validate.pipeline import friction_label
+from vgrasp.validate.pipeline import friction_label, split_truth_label
 
-__all__ = ["friction_label", "judged", "missing", "object_coms", "read_records"]
+__all__ = ["F1_TARGET", "friction_label", "judged", "missing", "object_coms", "outcome_name", "read_records",
+           "squeeze_of"]
+
+#: The study's target for the pooled best F1 (the ground-truth issue's; docs/physics_truth.md), drawn
+#: on the pictures.
+F1_TARGET = 0.9
 
 
 def missing(run_dir: Path, tool: str) -> bool:
@@ -35,6 +40,19 @@ def read_records(run_dir: Path) -> list[dict]:
 def judged(recs: list[dict], label: str | None = None) -> list[dict]:
     """The records with contacts and a physics truth (at friction label ``label`` when given)."""
     return [r for r in recs if r.get("contacts") and (label in (r.get("truth") or {}) if label else r.get("truth"))]
+
+
+def outcome_name(key: str) -> str:
+    """A physics outcome key as the tables print it: ``"materials' μ"``, ``"μ 0.3"``, ``"μ 0.3, 8 N"``."""
+    mu, squeeze = split_truth_label(key)
+    name = "materials' μ" if mu == "material" else f"μ {float(mu):g}"
+    return name if squeeze is None else f"{name}, {squeeze:g} N"
+
+
+def squeeze_of(outcome: dict, default: float) -> float:
+    """The pad force (N) a physics outcome pressed with: its ``squeeze_n``, else the protocol's
+    ``default`` (an outcome at the protocol's own squeeze does not record it)."""
+    return float(outcome.get("squeeze_n", default))
 
 
 def object_coms(names) -> dict[str, tuple[float, float, float]]:

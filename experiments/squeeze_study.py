@@ -24,16 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from run_records import judged, missing, object_coms, read_records
+from run_records import F1_TARGET, judged, missing, object_coms, read_records
 from vgrasp.config import GraspConfig
 from vgrasp.geometry.fcl_contacts import finger_contacts_from_dict
 from vgrasp.rules import ObjectProps, evaluate
-from vgrasp.sweep import POOLED, SUMMARY_FILE
+from vgrasp.sweep import POOLED, SUMMARY_FILE, group_name
 from vgrasp.validate.metrics import agreement
-from vgrasp.validate.physics_truth import TruthProtocol
-
-#: A pad counts as pressing the commanded force when within this share of it (the issue's ±20 %).
-PAD_FORCE_TOLERANCE = 0.2
+from vgrasp.validate.physics_truth import PAD_FORCE_TOLERANCE
+from vgrasp.validate.pipeline import split_truth_label
 
 
 def main(argv=None) -> int:
@@ -44,25 +42,18 @@ def main(argv=None) -> int:
     if missing(a.run_dir, "squeeze_study"):
         return 2
     summary = json.loads((a.run_dir / SUMMARY_FILE).read_text())
-    pooled = {info.get("physical_squeeze"): {} for info in summary["groups"].values()}
-    for g, info in summary["groups"].items():
-        if info["material"] == POOLED:
-            pooled.setdefault(info.get("physical_squeeze"), {})[g] = info
-    if None in pooled and len(pooled) == 1:
+    if not any("physical_squeeze" in info for info in summary["groups"].values()):
         print(f"squeeze_study: {a.run_dir}: the sweep has no physics_squeeze", file=sys.stderr)
         return 2
     recs = judged(read_records(a.run_dir))
     coms = object_coms(r["object"] for r in recs)
     fcs = [finger_contacts_from_dict(r["contacts"]) for r in recs]
-    base = TruthProtocol().squeeze_n
     rows = []
     for key in recs[0]["truth"]:
         outcomes = [r["truth"][key] for r in recs]
-        squeeze = float(outcomes[0].get("squeeze_n", base))
-        mu_label = key.split("@")[0]
-        group = POOLED + key[len("material"):] if key.startswith("material") else \
-            f"{POOLED}@{float(mu_label):g}" + (f"@{key.split('@')[1]}" if "@" in key else "")
-        info = summary["groups"][group]
+        mu_label, _ = split_truth_label(key)
+        info = summary["groups"][group_name(POOLED, key)]
+        squeeze = float(info["physical_squeeze"])  # the sweep's own (its protocol's squeeze_n included)
         truth = np.array([o["stable"] for o in outcomes], dtype=bool)
         pads = np.array([f for o in outcomes for f in o.get("pad_forces_n", [])])
         within = float(np.mean(np.abs(pads - squeeze) <= PAD_FORCE_TOLERANCE * squeeze)) if len(pads) else float("nan")
@@ -107,7 +98,7 @@ def plot(path: Path, rows: list[dict]) -> None:
         ax.plot(x, [r["best"] for r in sel], "o-", label="grid's best")
         ax.plot(x, [r["default"] for r in sel], "s--", label="default (5 N)")
         ax.plot(x, [r["matched"] for r in sel], "^:", label="default, finger force = squeeze")
-        ax.axhline(0.9, color="k", lw=0.8, ls=":")
+        ax.axhline(F1_TARGET, color="k", lw=0.8, ls=":")
         ax.set_xscale("log")
         ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.minorticks_off()

@@ -82,12 +82,14 @@ def test_bad_input_is_one_line_exit_2(args, needle):
                                                     (("--squeeze", "8"), 5.0, 8.0)])
 def test_the_truth_presses_the_rules_finger_force_unless_told(tmp_path, flags, rules_n, pads_n):
     """The physics squeeze defaults to the rules' finger force (one premise for both); --squeeze sets it
-    apart. The pads measure it back."""
+    apart. The pads measure it back; the records keep their keys."""
+    from vgrasp.validate.physics_truth import PAD_FORCE_TOLERANCE
+
     r = _run("sphere", "--n", "3", "--seed", "1", "--json", "--out", str(tmp_path / "o"), *flags)
     assert r.returncode == 0, r.stderr
     obj = json.loads(r.stdout)
     assert obj["rules"]["finger_force"] == rules_n and obj["squeeze_n"] == pads_n
     recs = [json.loads(line) for line in (tmp_path / "o" / "candidates.jsonl").read_text().splitlines()]
     pads = [f for rec in recs for t in rec["truth"].values() for f in t.get("pad_forces_n", [])]
-    assert pads and all(abs(f - pads_n) <= 0.2 * pads_n for f in pads)
-    assert all(set(rec["truth"]) == {f"material@{pads_n:g}N"} for rec in recs)
+    assert pads and all(abs(f - pads_n) <= PAD_FORCE_TOLERANCE * pads_n for f in pads)
+    assert all(set(rec["truth"]) == {"material"} for rec in recs)

@@ -203,8 +203,10 @@ def test_a_degenerate_hull_grows_by_the_whole_growth():
     is inside, so seams up to SEAM_GAP_M close there as they do between proper hulls."""
     import manifold3d
 
-    from vgrasp.objects.mesh import _grown_hull
+    from vgrasp.objects.mesh import ICOSAHEDRON_INRADIUS, _grown_hull, _unit_ball
 
+    ico = trimesh.convex.convex_hull(_unit_ball())
+    assert ICOSAHEDRON_INRADIUS == pytest.approx(np.min(np.einsum("ij,ij->i", ico.face_normals, ico.triangles_center)))
     grow = SEAM_GAP_M / 2
     square = np.array([[0, 0, 0], [0.02, 0, 0], [0.02, 0.02, 0], [0, 0.02, 0]], dtype=float)
     out = _grown_hull(manifold3d, square, grow).to_mesh64()

@@ -365,14 +365,23 @@ def test_physics_squeeze_is_validated_and_absent_from_the_resume_key_when_not_sw
     assert swept.truth_labels() == [("material@2.5N", 2.5), ("0.3@2.5N", 2.5), ("material", None), ("0.3", None)]
     assert swept.setup()["physics_squeeze"] == [2.5, None]
     assert swept.per_candidate_s() > plain.per_candidate_s()
+    # the protocol's own squeeze alone is the plain sweep: same resume key, plain labels
+    alone = load_sweep_config(_write(tmp_path, base + "physics_squeeze = [5.0]\n"))
+    assert alone.manifest() == plain.manifest() and alone.truth_labels() == plain.truth_labels()
+    # forces (or μ) that differ but would print alike are refused, not merged into one group
+    with pytest.raises(InputError, match="print alike"):
+        load_sweep_config(_write(tmp_path, base + "physics_friction = [0.3, 0.30000000001]\n"))
+    close = load_sweep_config(_write(tmp_path, base + "physics_squeeze = [2.5, 2.5000001]\n"))
+    assert [k for k, _ in close.truth_labels()] == ["material@2.5N", "material@2.5000001N"]
 
 
 @pytest.mark.slow
-def test_sweep_over_the_physics_squeeze_presses_each_force_and_groups_by_it(serial_run, tmp_path):
+def test_sweep_over_the_physics_squeeze_presses_each_force_and_groups_by_it(tmp_path):
     """A second squeeze runs every candidate again pressing that force (measured back per pad), and
     the analysis scores it as its own groups; the protocol's own squeeze gives the groups and records
     of the sweep without the key."""
-    cfg, res, _, _ = serial_run
+    from vgrasp.validate.physics_truth import PAD_FORCE_TOLERANCE
+
     text = TINY.format(n=2).replace('physics_friction = ["material", 0.3]',
                                     'physics_friction = ["material", 0.3]\nphysics_squeeze = [2.5, 5.0]')
     sq = load_sweep_config(_write(tmp_path, text))
@@ -392,7 +401,7 @@ def test_sweep_over_the_physics_squeeze_presses_each_force_and_groups_by_it(seri
             assert r["truth"][key + "@2.5N"]["squeeze_n"] == 2.5
             assert r["truth"][key + "@2.5N"]["friction"] == r["truth"][key]["friction"]
             pads += r["truth"][key + "@2.5N"].get("pad_forces_n", [])
-    assert pads and np.all(np.abs(np.array(pads) - 2.5) <= 0.2 * 2.5)
+    assert pads and np.all(np.abs(np.array(pads) - 2.5) <= PAD_FORCE_TOLERANCE * 2.5)
     for g, info in b["groups"].items():  # the 5 N groups are the sweep without the key, plus the force
         assert {k: v for k, v in a["groups"][g].items() if k != "physical_squeeze"} == info
         assert a["groups"][g]["physical_squeeze"] == 5.0

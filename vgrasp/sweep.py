@@ -43,7 +43,7 @@ from .runner.store import manifest_hash
 from .units import GRAVITY
 from .validate.metrics import agreement, best_setting
 from .validate.physics_truth import TruthProtocol
-from .validate.pipeline import MATERIAL, Pipeline, friction_label, truth_label
+from .validate.pipeline import MATERIAL, Pipeline, friction_label, number_text, split_truth_label, truth_label
 
 #: Per-candidate cost estimates (s) that decide the task size (never a timing of the run itself: the
 #: batch size fixes the task keys, which must be the same when a run resumes). Measured here:
@@ -186,8 +186,19 @@ class SweepConfig(Config):
         if self.physics_squeeze and self.protocol.squeeze != "pads":
             raise ConfigError(f"physics_squeeze needs the pad squeeze ([protocol] squeeze = \"pads\"), "
                               f"got squeeze = {self.protocol.squeeze!r}")
+        keys = [key for key, _ in self.truth_labels()]
+        names = [group_name(POOLED, key) for key in keys]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"physics_friction / physics_squeeze: values that print alike give one group twice "
+                              f"({', '.join(n for n in names if names.count(n) > 1)})")
 
     # -- derived ------------------------------------------------------------------------------------
+    @property
+    def sweeps_squeeze(self) -> bool:
+        """Whether some physics squeeze differs from the protocol's own (then the records, the resume
+        key and the groups carry the squeeze)."""
+        return any(s is not None for s in self.squeezes)
+
     @property
     def squeezes(self) -> tuple:
         """The physics squeezes as the pipeline takes them: ``None`` for the protocol's own
@@ -213,7 +224,7 @@ class SweepConfig(Config):
         """What a worker needs to evaluate a candidate (JSON-able)."""
         d = {"hand": self.hand, "seed": self.seed, "candidate": asdict(self.candidate),
              "protocol": asdict(self.protocol), "physics_friction": list(self.physics_friction)}
-        if self.physics_squeeze:  # absent when empty: a sweep written before the key keeps its resume key
+        if self.sweeps_squeeze:  # absent otherwise: a sweep written before the key keeps its resume key
             d["physics_squeeze"] = list(self.squeezes)
         return d
 
@@ -221,7 +232,7 @@ class SweepConfig(Config):
         d = {"name": self.name, "objects": list(self.objects), "candidates": self.candidates, "seed": self.seed,
              "hand": self.hand, "physics_friction": list(self.physics_friction), "grid": asdict(self.grid),
              "protocol": asdict(self.protocol), "candidate": asdict(self.candidate), "batch": self.batch_size()}
-        if self.physics_squeeze:
+        if self.sweeps_squeeze:
             d["physics_squeeze"] = list(self.physics_squeeze)
         return d
 
@@ -379,7 +390,7 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
             truth = np.array([recs[i]["truth"][label]["stable"] for i in np.nonzero(m)[0]], dtype=bool)
             mus = {float(recs[i]["truth"][label]["friction"]) for i in np.nonzero(m)[0]}
             mu_phys = mus.pop() if len(mus) == 1 else None  # pooled over materials at their own μ: mixed
-            g = mat + label[len(MATERIAL):] if label.startswith(MATERIAL) else f"{mat}@{_friction_group(label)}"
+            g = group_name(mat, label)
             a = agreement(grasped[m], truth)
             b = best_setting(a)
             f1, pr, rc, acc = a.f1, a.precision, a.recall, a.accuracy
@@ -400,7 +411,7 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
                          **(extra[b] if torque else {})},
                 # only when the sweep sweeps the squeeze, so a sweep without it writes the summary it wrote
                 **({"physical_squeeze": config.protocol.squeeze_n if squeeze is None else squeeze}
-                   if config.physics_squeeze else {}),
+                   if config.sweeps_squeeze else {}),
                 "default": _metrics(sd, 0),
                 "default_grid": None if d is None else _row(setting[d], a, d, torque),
                 "_f1": f1, "_pr": pr, "_rc": rc,
@@ -424,11 +435,13 @@ def analyse(config: SweepConfig, records: Sequence[dict], out=None, *, plots: bo
     return result
 
 
-def _friction_group(label: str) -> str:
-    """A numeric truth label's group suffix: ``"0.3"`` → ``"0.3"``, ``"0.3@8N"`` → ``"0.3@8N"``
-    (the μ as ``%g``)."""
-    mu, _, squeeze = label.partition("@")
-    return f"{float(mu):g}" + (f"@{squeeze}" if squeeze else "")
+def group_name(material: str, key: str) -> str:
+    """The analysis group of a material (or :data:`POOLED`) at a physics outcome key
+    (:func:`~vgrasp.validate.pipeline.truth_label`): ``"wood"``, ``"wood@0.3"``, ``"wood@8N"``,
+    ``"wood@0.3@8N"`` (the μ as ``%g``)."""
+    mu, squeeze = split_truth_label(key)
+    g = material if mu == MATERIAL else f"{material}@{float(mu):g}"
+    return g if squeeze is None else f"{g}@{number_text(squeeze)}N"
 
 
 def _row(s: dict, a, i: int, torque: bool = False) -> dict:
@@ -573,5 +586,5 @@ def best_json(analysis: dict) -> dict:
 
 
 __all__ = ["SweepConfig", "SweepGrid", "SweepRun", "analyse", "best_json", "default_json",
-           "build_tasks", "load_sweep_config", "pooled_json",
+           "build_tasks", "group_name", "load_sweep_config", "pooled_json",
            "run_sweep", "sweep_config_from_dict", "sweep_item", "torque_label"]

@@ -44,7 +44,8 @@ def register(subparsers) -> None:
     p.add_argument("--friction", type=policy.number(0), metavar="MU",
                    help="rule friction μ (default: the material's rule override, else its μ)")
     p.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N",
-                   help="geometry-only normal force per finger (default 5)")
+                   help="the rules' normal force per finger, N (default 5, or the config's); the physics pads "
+                   "press it too unless --squeeze")
     p.add_argument("--physics-friction", type=policy.number(0), metavar="MU",
                    help="μ in physics (default: the material's μ)")
     p.add_argument("--squeeze", type=policy.number(0, open_min=True), metavar="N",
@@ -75,6 +76,21 @@ def _config(args, material):
         raise InputError(str(e)) from None
 
 
+def _squeeze(args) -> float:
+    """The physics pads' force: ``--squeeze``, else the rules' finger force (``--finger-force``, else
+    the config's), so the rules and the physics judge the same premise (docs/tuning.md)."""
+    from ..config import GraspConfig, load_config
+
+    if args.squeeze is not None:
+        return float(args.squeeze)
+    if args.finger_force is not None:
+        return float(args.finger_force)
+    try:
+        return float((load_config(args.config) if args.config else GraspConfig()).finger_force)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+
+
 def run(args) -> int:
     from ..geometry.candidates import candidates_from_recording, load_candidates, save_candidates
     from ..geometry.closure import contact_closure
@@ -85,7 +101,8 @@ def run(args) -> int:
     out = policy.out_dir(args.out, "grasps", fresh=args.fresh)  # checked before any work
     from ..validate.physics_truth import TruthProtocol
 
-    protocol = TruthProtocol() if args.pad_torsion is None else TruthProtocol(pad_torsion=args.pad_torsion)
+    squeeze = _squeeze(args)
+    protocol = TruthProtocol(squeeze_n=squeeze, **({} if args.pad_torsion is None else {"pad_torsion": args.pad_torsion}))
     pipe = Pipeline(protocol=protocol, seed=args.seed)
     try:
         try:
@@ -95,8 +112,6 @@ def run(args) -> int:
         cfg = _config(args, obj.spec.material)
         props = ObjectProps(obj.mass, None, obj.material, tuple(obj.geometry.com.tolist()))
         label = MATERIAL if args.physics_friction is None else args.physics_friction
-        squeeze = float(args.squeeze if args.squeeze is not None else cfg.finger_force)
-        squeezes = (None if squeeze == protocol.squeeze_n else squeeze,)  # None: the protocol's own
 
         if args.poses:
             path = Path(args.poses)
@@ -118,7 +133,7 @@ def run(args) -> int:
                 if cand is None:
                     update(k + 1, len(items))
                     continue
-                rec = pipe.run_candidate(args.object, cand, (label,), physics=not args.no_physics, squeezes=squeezes)
+                rec = pipe.run_candidate(args.object, cand, (label,), physics=not args.no_physics)
                 from ..geometry.fcl_contacts import finger_contacts_from_dict
 
                 ex = evaluate(finger_contacts_from_dict(rec["contacts"]), props, cfg)

@@ -91,8 +91,8 @@ SOURCES = ("antipodal", "approach", "recording", "file", "placed")
 PLACED_TYPES: tuple = ((1, ()), (2, ()), (1, (2,)), (1, (2, 3)), (1, (2, 3, 4)))
 
 #: Fewer antipodal pairs on faces than this and the flat-face test turns curvature-tolerant
-#: (:func:`flat_points`' ``smooth_radius``). 50: every shipped object has ≥ 222 with the plain test
-#: (so its candidates are unchanged), a round mesh such as pybullet_data's teddy has 1.
+#: (:func:`flat_points`' ``smooth_radius``). 50: every shipped object has ≥ 208 with the plain test
+#: (seeds 0–19; so its candidates are unchanged), a round mesh such as pybullet_data's teddy has 1.
 FEW_PAIRS = 50
 #: R of the curvature-tolerant flat-face test: a fingertip pad (radius ~8–9 mm) rests on a surface at
 #: least this round as on a face. 1 cm: judgement call, the fingertip's own radius.

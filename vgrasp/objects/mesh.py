@@ -12,6 +12,7 @@ Note: this trimesh install has no ``rtree``, so nothing here uses trimesh's ray/
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -334,19 +335,19 @@ def _unit_ball() -> np.ndarray:
     return np.asarray(trimesh.creation.icosahedron().vertices, dtype=float)
 
 
-#: The inradius of :func:`_unit_ball`'s icosahedron (≈ 0.795): its faces' distance from the centre. A
-#: hull grown by that icosahedron scaled by ``grow / ICOSAHEDRON_INRADIUS`` contains every point within
-#: ``grow`` of the hull (the icosahedron then contains the ball of radius ``grow``).
-ICOSAHEDRON_INRADIUS = float(np.min(np.einsum("ij,ij->i", trimesh.creation.icosahedron().face_normals,
-                                              trimesh.creation.icosahedron().triangles_center)))
+#: The inradius of :func:`_unit_ball`'s icosahedron (circumradius 1): its faces' distance from the
+#: centre, √3 (3 + √5) / (3 √(10 + 2√5)) ≈ 0.795. A hull grown by that icosahedron scaled by
+#: ``grow / ICOSAHEDRON_INRADIUS`` contains every point within ``grow`` of the hull (the icosahedron
+#: then contains the ball of radius ``grow``).
+ICOSAHEDRON_INRADIUS = math.sqrt(3) * (3 + math.sqrt(5)) / (3 * math.sqrt(10 + 2 * math.sqrt(5)))
 
 
 def _grown_hull(manifold3d, vertices: np.ndarray, grow: float):
     """The convex hull of ``vertices`` (V, 3) with every face plane moved ``grow`` (m) outward, as a
     manifold3d ``Manifold``: faces keep their normals and edges stay sharp (an edge contact takes the
     normal of one of its faces, as on any other mesh). A corner that would move more than
-    :data:`GROWN_CORNER_CAP` × ``grow`` is bevelled there (cut by the hull grown by a ball of that
-    radius). Where qhull refuses the planes (a degenerate hull), the hull grown by a ball of radius
+    :data:`GROWN_CORNER_CAP` × ``grow`` is bevelled there (cut by the hull grown by the icosahedron of
+    that circumradius, whose faces lie at 0.795 of it: the bevel sits 3.2–4 × ``grow`` out). Where qhull refuses the planes (a degenerate hull), the hull grown by a ball of radius
     ``grow`` instead (its Minkowski sum with an icosahedron that contains that ball,
     :data:`ICOSAHEDRON_INRADIUS`, so seams up to ``2 · grow`` close there too)."""
     from scipy.spatial import ConvexHull, HalfspaceIntersection

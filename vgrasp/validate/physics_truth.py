@@ -232,6 +232,9 @@ class TruthResult:
 #: The pads' measured forces are averaged over this last part of the squeeze (s): one step's reading
 #: carries solver noise.
 PAD_FORCE_AVERAGE_S = 0.02
+#: A pad presses "the commanded force" when its measured force is within this share of it (the
+#: ground truth's target: ±20 % on ≥ 90 % of the pads in contact, docs/physics_truth.md).
+PAD_FORCE_TOLERANCE = 0.2
 
 
 class TruthWorld:
@@ -497,4 +500,5 @@ class TruthWorld:
                            pad_forces_n=tuple(round(float(pad_forces[f]), 6) for f in pad_on) if pads_mode else ())
 
 
-__all__ = ["OBJECT_POSITION", "PAD_CONTACT_RADIUS_M", "PAD_SPINNING_M", "TruthProtocol", "TruthResult", "TruthWorld"]
+__all__ = ["OBJECT_POSITION", "PAD_CONTACT_RADIUS_M", "PAD_FORCE_TOLERANCE", "PAD_SPINNING_M", "TruthProtocol",
+           "TruthResult", "TruthWorld"]

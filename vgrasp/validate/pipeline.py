@@ -44,12 +44,30 @@ def friction_label(label) -> str:
     return MATERIAL if label == MATERIAL else repr(float(label))
 
 
+def number_text(value: float) -> str:
+    """The shortest text of ``value`` that reads back as it: ``%g`` when that round-trips (``2.5``,
+    ``10``), else ``repr`` (``2.5000001``)."""
+    v = float(value)
+    short = f"{v:g}"
+    return short if float(short) == v else repr(v)
+
+
 def truth_label(label, squeeze_n: float | None = None) -> str:
     """The key of a physics outcome at a friction label and a pad squeeze: :func:`friction_label`
     for the protocol's own squeeze (``None``), else with ``"@<N>N"`` appended (``"material@8N"``,
-    ``"0.3@2.5N"``)."""
+    ``"0.3@2.5N"``; :func:`number_text`, so distinct forces get distinct keys)."""
     key = friction_label(label)
-    return key if squeeze_n is None else f"{key}@{float(squeeze_n):g}N"
+    return key if squeeze_n is None else f"{key}@{number_text(squeeze_n)}N"
+
+
+def split_truth_label(key: str) -> tuple[str, float | None]:
+    """``(friction label, squeeze N or None)`` of a :func:`truth_label` key (its inverse)."""
+    mu, sep, rest = str(key).partition("@")
+    if not sep:
+        return mu, None
+    if not rest.endswith("N"):
+        raise ValueError(f"not a physics outcome key (FRICTION or FRICTION@<force>N), got {key!r}")
+    return mu, float(rest[:-1])
 
 
 class Pipeline:
@@ -126,4 +144,4 @@ class Pipeline:
         return rec
 
 
-__all__ = ["MATERIAL", "ObjectSetup", "Pipeline", "friction_label", "truth_label"]
+__all__ = ["MATERIAL", "ObjectSetup", "Pipeline", "friction_label", "number_text", "split_truth_label", "truth_label"]
