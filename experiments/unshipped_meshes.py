@@ -1,6 +1,6 @@
 """The grasp study on meshes the project does not ship, as a new user would run it.
 
-    python experiments/unshipped_meshes.py [MESH ...] [--n 60] [--config NAME|TOML] [--json]
+    python experiments/unshipped_meshes.py [MESH ...] [--n 60] [--config NAME|TOML] [--squeeze N] [--json]
 
 Runs ``vgrasp grasps MESH --n N --json`` (the default rules and truth, seed 0) on each mesh, by
 default the pybullet_data objects vgrasp names (duck, teddy, bunny), pybullet's own mug
@@ -23,10 +23,12 @@ MESHES = ("duck", "teddy", "bunny", "objects/mug", "random_urdfs/000", "random_u
 MIN_F1, MIN_COUNT, MIN_FC_RATIO = 0.7, 6, 0.5
 
 
-def run(mesh: str, n: int, config: str | None) -> dict:
+def run(mesh: str, n: int, config: str | None, squeeze: float | None = None) -> dict:
     cmd = [sys.executable, "-m", "vgrasp", "grasps", mesh, "--n", str(n), "--json"]
     if config:
         cmd += ["--config", config]
+    if squeeze is not None:
+        cmd += ["--squeeze", repr(squeeze)]
     t0 = time.perf_counter()
     out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
@@ -48,11 +50,12 @@ def main(argv=None) -> int:
     ap.add_argument("meshes", nargs="*", default=list(MESHES))
     ap.add_argument("--n", type=int, default=60)
     ap.add_argument("--config", help="a GraspConfig preset or TOML (default: the shipped default)")
+    ap.add_argument("--squeeze", type=float, help="the physics pads' force, N (default: the rules' finger force)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     rows = []
     for m in a.meshes:
-        d = run(m, a.n, a.config)
+        d = run(m, a.n, a.config, a.squeeze)
         if "error" not in d:
             d.update(verdicts(d))
         rows.append(d)
