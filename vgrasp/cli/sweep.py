@@ -14,7 +14,7 @@ def register(subparsers) -> None:
         "sweep",
         help="sweep rule thresholds (θ, pairing, μ, finger force) against a physics ground truth",
         description="Run a threshold sweep (a TOML config, e.g. experiments/sweeps/smoke.toml): grasp candidates on "
-        "the configured objects, their geometry-only contacts, a physics ground truth per candidate and physics μ, "
+        "the configured objects, their geometry-only contacts, a physics ground truth per candidate, physics μ and pad squeeze (physics_friction, physics_squeeze), "
         "then the verdicts of every rule setting scored against physics (precision, recall, F1, accuracy per "
         "material), the recommended setting per material and plots. Results go to an SQLite store in --out, one "
         "row per finished task: re-running the same command after an interruption (even kill -9) resumes. "
