@@ -1,5 +1,6 @@
 """How far can rules on contacts alone get against the physics ground truth? Four extensions of the
-sweep's grid, each judged like the grid's pooled best (the best setting's F1 per physics-μ group).
+sweep's grid and two static equilibria, each judged like the grid's pooled best (the best setting's
+F1 per physics-μ group).
 
     python experiments/rule_ceiling.py RUN_DIR [--config experiments/sweeps/study_pads_soft.toml]
                                         [--ceiling F1] [--plot PNG]
