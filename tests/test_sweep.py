@@ -409,3 +409,26 @@ def test_sweep_over_the_physics_squeeze_presses_each_force_and_groups_by_it(tmp_
     assert set(at) == {g + "@2.5N" for g in b["groups"]}
     assert all(info["physical_squeeze"] == 2.5 for info in at.values())
     assert {k for k in best_json(a)} == {g for g, i in a["groups"].items() if i["material"] != "all"}
+
+
+@given(mu=st.one_of(st.just("material"), st.floats(0, 10, allow_nan=False)),
+       squeeze=st.one_of(st.none(), st.floats(1e-3, 1e3, allow_nan=False)))
+def test_truth_labels_read_back(mu, squeeze):
+    """A physics outcome's key names its μ and squeeze exactly: split_truth_label inverts truth_label,
+    and the group name of the key carries a squeeze that reads back to the same force."""
+    from vgrasp.sweep import group_name
+    from vgrasp.validate.pipeline import friction_label, split_truth_label, truth_label
+
+    key = truth_label(mu, squeeze)
+    assert split_truth_label(key) == (friction_label(mu), squeeze)
+    g = group_name("wood", key)
+    assert g.startswith("wood") and (squeeze is None) == (not g.endswith("N"))
+    if squeeze is not None:
+        assert float(g.rsplit("@", 1)[1][:-1]) == squeeze
+
+
+def test_a_key_that_is_not_a_physics_outcome_is_refused():
+    from vgrasp.validate.pipeline import split_truth_label
+
+    with pytest.raises(ValueError, match="not a physics outcome key"):
+        split_truth_label("0.3@fast")
