@@ -2,7 +2,7 @@
 
 One definition of: where the per-candidate records are (:data:`vgrasp.sweep.RECORDS_FILE`), which of
 them can be judged (contacts and a physics truth, at a friction label), the one-line refusal when
-the folder has none, and each object's centre of mass (:attr:`vgrasp.objects.ObjectGeometry.com`).
+the folder has none, and each object's centre of mass (:func:`vgrasp.sweep.object_coms`).
 """
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import json
 import sys
 from pathlib import Path
 
-from vgrasp.objects import ObjectGeometry, resolve_object
 from vgrasp.sweep import RECORDS_FILE
+from vgrasp.sweep import object_coms as sweep_object_coms
 from vgrasp.validate.pipeline import friction_label, split_truth_label
 
 __all__ = ["F1_TARGET", "friction_label", "judged", "missing", "object_coms", "outcome_name", "read_records",
@@ -56,5 +56,5 @@ def squeeze_of(outcome: dict, default: float) -> float:
 
 
 def object_coms(names) -> dict[str, tuple[float, float, float]]:
-    """Each named object's centre of mass (m, object frame)."""
-    return {n: tuple(ObjectGeometry.from_spec(resolve_object(n)).com.tolist()) for n in sorted(set(names))}
+    """Each named object's centre of mass (m, object frame; :func:`vgrasp.sweep.object_coms`), as tuples."""
+    return {n: tuple(c.tolist()) for n, c in sweep_object_coms(names).items()}

@@ -25,7 +25,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAD_CONTACT_RADIUS_M, PAIRINGS, GraspConfig
-from .configio import Config, ConfigError, choice, choices, custom, integer, number, numbers, table, text
+from .configio import (Config, ConfigError, check_number, choice, choices, custom, integer, number, numbers, table,
+                       text)
 from .contacts import FingerContacts
 from .geometry.candidates import CandidateConfig
 from .geometry.fcl_contacts import finger_contacts_from_dict
@@ -86,12 +87,12 @@ def _physics_frictions(value, name: str) -> tuple:
 
 def _squeezes(value, name: str) -> tuple[float, ...]:
     seq = (value,) if isinstance(value, (int, float)) else tuple(value) if isinstance(value, (list, tuple)) else None
-    if seq is None or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0)
-                          for v in seq):
+    if seq is None:
         raise ValueError(f"{name} must be a list of pad forces > 0 (N), got {value!r:.80}")
-    if len({float(v) for v in seq}) != len(seq):
+    out = tuple(check_number(v, name, gt=0, unit="N") for v in seq)  # as TruthProtocol.squeeze_n
+    if len(set(out)) != len(out):
         raise ValueError(f"{name} must be distinct, got {list(seq)}")
-    return tuple(float(v) for v in seq)
+    return out
 
 
 def _flags(value, name: str) -> tuple[bool, ...]:
@@ -453,14 +454,16 @@ def _row(s: dict, a, i: int, torque: bool = False) -> dict:
     return row
 
 
-def _object_coms(recs: Sequence[dict]) -> np.ndarray:
-    """(C, 3) m each record's object centre of mass (its mesh and density), computed once per object."""
+def object_coms(names) -> dict[str, np.ndarray]:
+    """Each named object's centre of mass (3,) m in its frame (its mesh and density), once per name."""
     from .objects import ObjectGeometry, resolve_object
 
-    coms: dict[str, np.ndarray] = {}
-    for r in recs:
-        if r["object"] not in coms:
-            coms[r["object"]] = np.asarray(ObjectGeometry.from_spec(resolve_object(r["object"])).com, dtype=float)
+    return {n: np.asarray(ObjectGeometry.from_spec(resolve_object(n)).com, dtype=float) for n in sorted(set(names))}
+
+
+def _object_coms(recs: Sequence[dict]) -> np.ndarray:
+    """(C, 3) m each record's object centre of mass (:func:`object_coms`)."""
+    coms = object_coms(r["object"] for r in recs)
     return np.array([coms[r["object"]] for r in recs]).reshape(-1, 3)
 
 
@@ -586,5 +589,5 @@ def best_json(analysis: dict) -> dict:
 
 
 __all__ = ["SweepConfig", "SweepGrid", "SweepRun", "analyse", "best_json", "default_json",
-           "build_tasks", "group_name", "load_sweep_config", "pooled_json",
+           "build_tasks", "group_name", "load_sweep_config", "object_coms", "pooled_json",
            "run_sweep", "sweep_config_from_dict", "sweep_item", "torque_label"]

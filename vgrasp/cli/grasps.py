@@ -63,11 +63,18 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _config(args, material):
+def _base_config(args):
+    """The ``--config`` GraspConfig (or the defaults), read once; a bad file is one line."""
     from ..config import GraspConfig, load_config
 
     try:
-        base = load_config(args.config) if args.config else GraspConfig()
+        return load_config(args.config) if args.config else GraspConfig()
+    except ValueError as e:
+        raise InputError(str(e)) from None
+
+
+def _config(args, base, material):
+    try:
         ov = {"friction": material.friction, **material.rule_overrides()}
         cfg = base.with_materials({material.name: ov}) if material.name not in base.materials else base
         return cfg.override(angle_deg=args.angle, pairing=args.pairing, friction=args.friction,
@@ -76,19 +83,12 @@ def _config(args, material):
         raise InputError(str(e)) from None
 
 
-def _squeeze(args) -> float:
+def _squeeze(args, base) -> float:
     """The physics pads' force: ``--squeeze``, else the rules' finger force (``--finger-force``, else
     the config's), so the rules and the physics judge the same premise (docs/tuning.md)."""
-    from ..config import GraspConfig, load_config
-
     if args.squeeze is not None:
         return float(args.squeeze)
-    if args.finger_force is not None:
-        return float(args.finger_force)
-    try:
-        return float((load_config(args.config) if args.config else GraspConfig()).finger_force)
-    except ValueError as e:
-        raise InputError(str(e)) from None
+    return float(args.finger_force if args.finger_force is not None else base.finger_force)
 
 
 def run(args) -> int:
@@ -101,7 +101,8 @@ def run(args) -> int:
     out = policy.out_dir(args.out, "grasps", fresh=args.fresh)  # checked before any work
     from ..validate.physics_truth import TruthProtocol
 
-    squeeze = _squeeze(args)
+    base = _base_config(args)
+    squeeze = _squeeze(args, base)
     protocol = TruthProtocol(squeeze_n=squeeze, **({} if args.pad_torsion is None else {"pad_torsion": args.pad_torsion}))
     pipe = Pipeline(protocol=protocol, seed=args.seed)
     try:
@@ -109,7 +110,7 @@ def run(args) -> int:
             obj = pipe.object(args.object)
         except ValueError as e:
             raise InputError(f"{args.object}: {e}") from None
-        cfg = _config(args, obj.spec.material)
+        cfg = _config(args, base, obj.spec.material)
         props = ObjectProps(obj.mass, None, obj.material, tuple(obj.geometry.com.tolist()))
         label = MATERIAL if args.physics_friction is None else args.physics_friction
 

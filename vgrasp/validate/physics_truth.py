@@ -48,7 +48,7 @@ import numpy as np
 import pybullet
 
 from ..config import PAD_CONTACT_RADIUS_M, PAD_TORSIONS, SOFT_FINGER_FACTOR
-from ..configio import Config, choice, custom, integer, number
+from ..configio import Config, check_number, choice, custom, integer, number
 from ..contacts import contacts_from_pybullet
 from ..hand.model import HandModel
 from ..hand.pads import PadConfig, distal_frames
@@ -369,8 +369,7 @@ class TruthWorld:
         if squeeze_n is not None:
             if self.protocol.squeeze != "pads":
                 raise ValueError(f"squeeze_n needs the pad squeeze, the protocol's is {self.protocol.squeeze!r}")
-            if isinstance(squeeze_n, bool) or not (math.isfinite(squeeze_n) and squeeze_n > 0):
-                raise ValueError(f"squeeze_n must be a finite number > 0 (N), got {squeeze_n}")
+            squeeze_n = check_number(squeeze_n, "squeeze_n", gt=0, unit="N")  # as the protocol's own
         from ..geometry.candidates import synergy_for
 
         t0 = time.perf_counter()
@@ -405,7 +404,7 @@ class TruthWorld:
         if pads_mode:
             sq = PadSqueeze(hand)
             forces_cmd = np.zeros(5)
-            forces_cmd[pad_on] = p.squeeze_n if squeeze_n is None else float(squeeze_n)
+            forces_cmd[pad_on] = p.squeeze_n if squeeze_n is None else squeeze_n
             sq.squeeze(forces_cmd)
             n_ramp, n_avg = max(1, n_close // 2), max(1, min(n_close, p.steps(PAD_FORCE_AVERAGE_S)))
 
