@@ -1,6 +1,7 @@
 """Live Leap service client against the local replay server (127.0.0.1, ephemeral ports, bounded time)."""
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import socket
@@ -181,26 +182,41 @@ def test_bad_arguments():
         ReplayServer(recording("pinch.json.lz"), drop_after=0)
 
 
+AFTER_RECONNECT = 60  # frames read on the new connection before the oversized test stops
+
+
 def _served_with_an_oversized_message(max_message_bytes: int):
-    """waiting-short served with an 8 MiB message (128 fragments of 64 KiB) before its 30th frame; the frames
-    that arrive, the client and tracemalloc's peak (bytes) over the session."""
+    """waiting-short served in a loop with an 8 MiB message (128 fragments of 64 KiB) before its 30th
+    frame; reads until ``AFTER_RECONNECT`` frames have arrived on a reconnection (or twice the file
+    without one). Returns the frames with the reconnect count at each, the client and tracemalloc's
+    peak (bytes) over the session. The loop means the server never runs out: how many frames the
+    first connection swallows while the client reconnects (a few at 2000 frames/s, the whole rest of
+    the file once on a loaded CI machine) decides nothing."""
     import tracemalloc
 
+    n = len(rec("waiting-short.json.lz").frames)
     chunk = "x" * (64 << 10)
-    with ReplayServer(recording("waiting-short.json.lz"), fps=FAST_FPS, inject={30: (chunk, 128)}) as srv:
+    with ReplayServer(recording("waiting-short.json.lz"), fps=FAST_FPS, loop=True, inject={30: (chunk, 128)}) as srv:
         live = LiveLeap(srv.url, connect_timeout_s=TIMEOUT_S, max_message_bytes=max_message_bytes)
         got = []
         tracemalloc.start()
         try:
-            for f in live.frames(tick_s=0.3):
-                if f is None:  # the file has been served: silence
+            for f in live.frames():
+                got.append((live.reconnects, f))
+                after = sum(1 for r, _ in got if r)
+                if after >= AFTER_RECONNECT or (not live.reconnects and len(got) >= 2 * n):
                     break
-                got.append(f)
         finally:
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             live.close()
     return got, live, peak
+
+
+def _looped_equal(f, expected_by_id) -> bool:
+    """``f`` is the file's frame of its id, but for the timestamp a loop shifts by whole laps."""
+    e = expected_by_id[f.frame_id]
+    return frames_equal(dataclasses.replace(f, timestamp=e.timestamp), e) and f.timestamp >= e.timestamp - 1e-9
 
 
 @pytest.mark.slow
@@ -210,18 +226,26 @@ def test_an_oversized_message_is_refused_counted_and_the_session_goes_on():
     (tracemalloc, client and in-process server together): 1.58 MiB with the 1 MiB cap, 104 MiB when the cap
     is raised above the message (read whole, then refused as malformed)."""
     expected = rec("waiting-short.json.lz").frames
+    n = len(expected)
+    ids = [f.frame_id for f in expected]
+    by_id = {f.frame_id: f for f in expected}
     got, live, peak = _served_with_an_oversized_message(1 << 20)
     assert live.stream.dropped == {"oversized": 1} and live.reconnects == 1
-    # frames the server sent before it saw the close are lost (a few at 2000 frames/s, more when the
-    # machine is loaded: 9 once in CI); every frame before the message and most after it arrive
-    first = [f.frame_id for f in expected[:30]]
-    assert [f.frame_id for f in got[:30]] == first and got[-1].frame_id == expected[-1].frame_id
-    assert len(expected) - len(got) <= 0.25 * (len(expected) - 30), (len(got), len(expected))
-    by_id = {f.frame_id: f for f in expected}
-    assert all(frames_equal(f, by_id[f.frame_id]) for f in got)
+    before = [f for r, f in got if not r]
+    after = [f for r, f in got if r]
+    # every frame before the message arrives on the first connection; the frames the server sent on it
+    # before it saw the close are lost; the new connection then reads on without a gap
+    assert [f.frame_id for f in before] == ids[:30]
+    assert len(after) == AFTER_RECONNECT
+    pos = [ids.index(f.frame_id) for f in after]
+    assert all((b - a) % n == 1 for a, b in zip(pos, pos[1:])), pos
+    assert all(_looped_equal(f, by_id) for f in before + after)
+    ts = [f.timestamp for f in before + after]
+    assert all(b > a for a, b in zip(ts, ts[1:]))
     assert peak < 2 << 20, peak
     got_big, live_big, peak_big = _served_with_an_oversized_message(16 << 20)  # read whole: malformed
-    assert live_big.stream.dropped == {"malformed": 1} and len(got_big) == len(expected)
+    assert live_big.stream.dropped == {"malformed": 1} and live_big.reconnects == 0
+    assert [f.frame_id for _, f in got_big] == ids + ids  # nothing lost, nothing reordered
     assert peak_big > 8 << 20, peak_big
 
 
