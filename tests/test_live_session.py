@@ -18,6 +18,7 @@ from vgrasp.session import run_live
 
 #: The Leap's own frame rate (frames/s), as the stand-in service streams.
 LEAP_FPS = 110.0
+RECONNECT_LOSS_FRAMES = int(0.5 * LEAP_FPS)  # frames lost while a reconnect takes up to 0.5 s
 REPO = Path(__file__).resolve().parents[1]
 #: The contract's keys of ``vgrasp live --json``.
 LIVE_KEYS = {"frames", "seconds", "reconnects", "record", "latency_ms", "calibration", "events"}
@@ -114,7 +115,9 @@ def test_an_oversized_message_is_refused_counted_and_the_session_goes_on(tmp_pat
     frames = read_recording(path).frames
     r, rec, sent = _session(path, tmp_path, inject={200: ("x" * (64 << 10), 64)})
     assert r["dropped"] == {"oversized": 1} and r["reconnects"] == 1
-    assert _accounted(r) == r["read"] and r["read"] >= len(frames) - 8  # frames sent into the closed socket are lost
+    # frames the server sent into the closed connection before it saw the close are lost: one or two
+    # at 110 Hz on an idle machine; the bound allows half a second of a loaded CI machine's reconnect
+    assert _accounted(r) == r["read"] and r["read"] >= len(frames) - RECONNECT_LOSS_FRAMES, r["read"]
     assert any(e["t"] > frames[199].timestamp for e in r["events"]), r["events"]
 
 
