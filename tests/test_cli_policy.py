@@ -226,9 +226,15 @@ def test_fixing_the_config_typo_then_rerunning_just_works(inputs, tmp_path, monk
     assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--no-plots", "--json"]) == 0
     doc = json.loads(capfd.readouterr().out)
     assert doc["tasks"]["done"] == doc["tasks"]["total"] >= 1
-    # and the same command again resumes (nothing recomputed)
-    assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--no-plots", "--json"]) == 0
-    assert json.loads(capfd.readouterr().out)["computed"] == 0
+    files = sorted(p.name for p in (tmp_path / "run").iterdir())
+    assert {"results.sqlite", "summary.json", "metrics.csv", policy.MARKER} <= set(files)
+    # and the same command again resumes (nothing recomputed), as often as it is run, and keeps the run
+    # (a second run used to delete every file its marker listed: the store and all results)
+    for _ in range(2):
+        assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--no-plots", "--json"]) == 0
+        again = json.loads(capfd.readouterr().out)
+        assert again["computed"] == 0 and again["tasks"] == doc["tasks"] and again["best"] == doc["best"]
+        assert sorted(p.name for p in (tmp_path / "run").iterdir()) == files
 
 
 # -- outputs ---------------------------------------------------------------------------------------

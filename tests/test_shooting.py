@@ -105,6 +105,8 @@ def test_cli_outputs_json_shape_and_workers_identical(tmp_path):
     # resumable: the same command again finds every task stored and gives the same summary
     _, js3 = _shoot(tmp_path, "w1", "--mode", "both", "--workers", "1")
     assert js3["modes"] == js["modes"]
+    for f in ("shots.csv", "fig_time.png", "results.sqlite"):  # and keeps the run it resumed
+        assert (out / f).is_file(), f
 
 
 def test_bad_config_is_an_input_error(tmp_path):

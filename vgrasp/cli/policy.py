@@ -363,8 +363,13 @@ class OutDir:
         return self.path / name
 
     def commit(self) -> list[Path]:
-        """Move the staged files into place (each with an atomic rename), remove the previous run's
-        files that were not rewritten, and record the folder's files in the marker."""
+        """Move the staged files into place (each with an atomic rename), remove the previous output's
+        files that were not rewritten, and record the folder's files in the marker.
+
+        A resumable command's folder is its run: the store and the analysis files are written in
+        place (not staged), rewritten by every run of the same command, so nothing of the previous
+        output is removed — its marker lists those files too, and removing the ones not staged would
+        delete the run store and every result of a finished run that is run again."""
         if self.done:
             return []
         staged = sorted(q.relative_to(self.stage).as_posix() for q in self.stage.rglob("*") if q.is_file())
@@ -372,7 +377,7 @@ class OutDir:
             dst = self.path / name
             dst.parent.mkdir(parents=True, exist_ok=True)
             os.replace(self.stage / name, dst)
-        for name in self._previous:
+        for name in () if self.resumable else self._previous:
             if name not in staged:
                 q = self.path / name
                 if q.is_file():
