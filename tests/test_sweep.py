@@ -253,6 +253,7 @@ def test_summary_flags_star_and_pooled_print(serial_run, tmp_path, monkeypatch, 
     the printed best (one tie rule); the printed summary includes the pooled groups."""
     import vgrasp.validate.plots as plots
     from vgrasp.cli import main
+    from vgrasp.config import friction_angle_deg
     from vgrasp.sweep import analyse, unbatch
 
     cfg, res, _, d = serial_run
@@ -262,9 +263,10 @@ def test_summary_flags_star_and_pooled_print(serial_run, tmp_path, monkeypatch, 
     stars = {}
     real = plots.f1_heatmap
 
-    def spy(path, angles, frictions, f1, title, physical_friction=None, best=None):
+    def spy(path, angles, frictions, f1, title, physical_friction=None, best=None, theta_crit=None):
         stars[Path(path).name] = (np.asarray(f1), best, list(angles), list(frictions))
-        return real(path, angles, frictions, f1, title, physical_friction, best=best)
+        assert theta_crit is friction_angle_deg  # the best θ drawn against Coulomb's θ_crit(μ)
+        return real(path, angles, frictions, f1, title, physical_friction, best=best, theta_crit=theta_crit)
 
     monkeypatch.setattr(plots, "f1_heatmap", spy)
     with RunStore.open_existing(d / "out") as store:

@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAD_CONTACT_RADIUS_M, PAIRINGS, GraspConfig
+from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAD_CONTACT_RADIUS_M, PAIRINGS, GraspConfig, friction_angle_deg
 from .configio import (Config, ConfigError, check_number, choice, choices, custom, integer, number, numbers, table,
                        text)
 from .contacts import FingerContacts
@@ -519,7 +519,8 @@ def _plots(config: SweepConfig, grid: SettingsGrid, groups: dict, out: Path) -> 
         h = f1_heatmap(out / f"f1_{safe}.png", angles, frictions, f1,
                        f"{g}: F1 vs physics ({b['pairing']}, {b['finger_force']:g} N{mode}); "
                        f"{info['stable']}/{info['candidates']} stable", info["physical_friction"],
-                       best=(angles.index(float(b["angle_deg"])), frictions.index(float(b["friction"]))))
+                       best=(angles.index(float(b["angle_deg"])), frictions.index(float(b["friction"]))),
+                       theta_crit=friction_angle_deg)
         labels = ["opposition" if o else "all-pairs" for o in grid.opposition]
         p = precision_recall(out / f"pr_{safe}.png", info["_pr"], info["_rc"], labels, f"{g}: every setting",
                              best=_index_of(grid, b))

@@ -12,6 +12,10 @@ from typing import Sequence
 import numpy as np
 
 
+#: Points of the θ_crit(μ) curve on a heat map (a smooth line over the grid's μ range).
+CRIT_CURVE_POINTS = 200
+
+
 def _plt():
     import matplotlib
 
@@ -22,10 +26,13 @@ def _plt():
 
 
 def f1_heatmap(path, angles: Sequence[float], frictions: Sequence[float], f1: np.ndarray, title: str,
-               physical_friction: float | None = None, best: tuple[int, int] | None = None) -> Path:
+               physical_friction: float | None = None, best: tuple[int, int] | None = None,
+               theta_crit=None) -> Path:
     """F1 (len(angles), len(frictions)) as a heat map; the physical μ drawn as a dashed line; a star on
     ``best`` (angle index, friction index) — pass the caller's chosen setting so the star and the printed
-    best agree on ties (default: the first maximum)."""
+    best agree on ties (default: the first maximum). ``theta_crit``: a function of the rule μ giving
+    Coulomb's threshold in degrees (:func:`vgrasp.config.friction_angle_deg`), drawn as a curve over
+    the grid's μ range where it lies inside the grid's θ range, so the best θ shows against it."""
     plt = _plt()
     f1 = np.asarray(f1, dtype=float)
     fig, ax = plt.subplots(figsize=(5.2, 3.8), dpi=90)
@@ -40,6 +47,14 @@ def f1_heatmap(path, angles: Sequence[float], frictions: Sequence[float], f1: np
     if physical_friction is not None and len(frictions) > 1:
         x = np.interp(physical_friction, frictions, np.arange(len(frictions)))
         ax.axvline(x, color="white", linestyle="--", linewidth=1)
+    if theta_crit is not None and len(frictions) > 1 and len(angles) > 1:
+        mu = np.linspace(min(frictions), max(frictions), CRIT_CURVE_POINTS)
+        th = np.asarray(theta_crit(mu), dtype=float)
+        inside = (th >= min(angles)) & (th <= max(angles))
+        ax.plot(np.interp(mu, frictions, np.arange(len(frictions)))[inside],
+                np.interp(th, angles, np.arange(len(angles)))[inside], color="white", linewidth=1.2,
+                label="θ_crit(μ) = 180° − 2·atan μ")
+        ax.legend(fontsize=7, loc="upper right", framealpha=0.6)
     ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, label="F1 vs physics")
     fig.tight_layout()
