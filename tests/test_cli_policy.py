@@ -237,6 +237,33 @@ def test_fixing_the_config_typo_then_rerunning_just_works(inputs, tmp_path, monk
         assert sorted(p.name for p in (tmp_path / "run").iterdir()) == files
 
 
+@pytest.mark.slow
+def test_an_interrupt_while_the_sweep_writes_its_analysis_leaves_the_last_one_whole(tmp_path, monkeypatch, capfd):
+    """The analysis files are staged and moved into place when the command finishes: a Ctrl-C in the
+    middle of writing them (here: after metrics.csv and candidates.jsonl, in the plots) leaves the
+    previous analysis byte for byte, and the store resumes."""
+    import vgrasp.sweep as sweep
+
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(SWEEP)
+    assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--json"]) == 0
+    capfd.readouterr()
+    run = tmp_path / "run"
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and not p.name.startswith("results.sqlite")}
+    assert {"metrics.csv", "candidates.jsonl", "summary.json"} <= set(before)
+
+    def cut(config, grid, groups, out):
+        (out / "f1_all.png").write_bytes(b"\x89PNG")  # a plot half-written where the analysis goes
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "_plots", cut)
+    assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--json"]) == policy.EXIT_INTERRUPTED
+    assert "the run store keeps every finished task" in capfd.readouterr().err
+    after = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and not p.name.startswith("results.sqlite")}
+    assert after == before and not (run / policy.STAGING).exists()
+
+
 # -- outputs ---------------------------------------------------------------------------------------
 def test_out_dir_refuses_foreign_replaces_own_and_fresh_clears(tmp_path):
     d = tmp_path / "o"
@@ -272,6 +299,41 @@ def test_out_dir_failure_and_interrupt_leave_nothing_and_say_so(tmp_path):
     f = policy.out_file(tmp_path / "p.png")
     f.partial.write_bytes(b"x")
     assert policy.finish_outputs(interrupted=False) == [] and list(tmp_path.glob("p*")) == []
+
+
+def test_fresh_clears_when_the_command_finishes_not_before(tmp_path):
+    """--fresh on a folder with an earlier output: a run that fails or is interrupted leaves it as it
+    was (and says "unchanged"); one that finishes replaces everything, other files and folders too."""
+    d = tmp_path / "o"
+    od = policy.out_dir(d, "grasps")
+    od.write_text("a.png", "1")
+    od.commit()
+    (d / "notes.txt").write_text("mine")
+    (d / "sub").mkdir()
+    (d / "sub" / "x.png").write_text("2")
+    before = sorted(p.relative_to(d).as_posix() for p in d.rglob("*"))
+    od = policy.out_dir(d, "grasps", fresh=True)
+    od.write_text("b.png", "3")
+    assert policy.finish_outputs(interrupted=True) == [f"{d}: unchanged (1 partial file discarded)"]
+    assert sorted(p.relative_to(d).as_posix() for p in d.rglob("*")) == before
+    od = policy.out_dir(d, "grasps", fresh=True)
+    policy.finish_outputs(interrupted=False)  # an error: the same
+    assert sorted(p.relative_to(d).as_posix() for p in d.rglob("*")) == before
+    od = policy.out_dir(d, "grasps", fresh=True)
+    od.write_text("b.png", "3")
+    od.commit()
+    assert sorted(p.name for p in d.iterdir()) == [policy.MARKER, "b.png"]
+
+
+def test_a_ctrl_c_while_the_commands_load_is_an_interrupt(monkeypatch, capsys):
+    import vgrasp.cli as cli
+
+    def slow_import():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", slow_import)
+    assert cli.main(["grasps", "--help"]) == policy.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "vgrasp: interrupted\n"
 
 
 def test_fresh_never_clears_the_current_folder(tmp_path, monkeypatch):

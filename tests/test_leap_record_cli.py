@@ -79,3 +79,5 @@ def test_record_bad_input_exit_2(tmp_path, capsys):
     assert main(["record", "--from", str(recording("grab.json.lz")), "--out", str(tmp_path / "no" / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and "not lz-string" in err[0] and "--frames" in err[1] and "does not exist" in err[2]
+    # named by the command, not by the file --from read (only `render SOURCE` names a sub-command)
+    assert all(line.startswith("vgrasp record: error: ") for line in err), err

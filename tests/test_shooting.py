@@ -109,6 +109,36 @@ def test_cli_outputs_json_shape_and_workers_identical(tmp_path):
         assert (out / f).is_file(), f
 
 
+@pytest.mark.slow
+def test_shoot_tables_are_whole_or_untouched_and_a_live_run_does_not_replace_a_run(tmp_path, monkeypatch, capsys):
+    """Tables and figures are staged and moved in when the command finishes: a Ctrl-C while they are
+    written leaves the previous ones byte for byte. A live session (which cannot resume) into a folder
+    holding a run is refused without --fresh, before it connects."""
+    import vgrasp.tasks.shooting.report as report
+    from vgrasp.cli import main
+
+    out, _ = _shoot(tmp_path, "r")
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and not p.name.startswith("results.sqlite")}
+    assert {"shots.csv", "fig_time.png"} <= set(before)
+    real = report.write_outputs
+
+    def cut(folder, results, summary):
+        real(folder, results, summary)
+        (folder / "shots.csv").write_text("subject,mo")  # half-written
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "write_outputs", cut)
+    args = ["shoot", "--subjects", "2", "--shots", "1", "--seed", "5", "--out", str(out), "--json"]
+    assert main(args) == 130
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and not p.name.startswith("results.sqlite")}
+    assert after == before
+    capsys.readouterr()
+    assert main(["shoot", "--live", "ws://127.0.0.1:9/v6.json", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a run" in err and "--fresh" in err and err.count("\n") == 1, err
+    assert (out / "results.sqlite").is_file() and (out / "shots.csv").read_bytes() == before["shots.csv"]
+
+
 def test_bad_config_is_an_input_error(tmp_path):
     from vgrasp.cli import main
 

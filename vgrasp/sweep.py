@@ -315,7 +315,7 @@ class SweepRun:
 
 
 def run_sweep(config: SweepConfig, out, executor, *, progress: Callable[[int, int], None] | None = None,
-              fresh: bool = False, command: Any = None, plots: bool = True) -> SweepRun:
+              fresh: bool = False, command: Any = None, plots: bool = True, analysis_dir=None) -> SweepRun:
     """Run (or resume) a sweep into ``out`` and analyse it.
 
     Parameters
@@ -327,6 +327,9 @@ def run_sweep(config: SweepConfig, out, executor, *, progress: Callable[[int, in
     fresh : discard a previous run in ``out``
     command : recorded in the store (e.g. ``sys.argv``)
     plots : write the PNG plots
+    analysis_dir : where the analysis files go (default ``out``); the CLI passes its staging folder,
+        which it moves into ``out`` when the command finishes, so an interrupt while they are written
+        leaves none half-written
     """
     out = Path(out)
     check_names(config)
@@ -337,7 +340,7 @@ def run_sweep(config: SweepConfig, out, executor, *, progress: Callable[[int, in
         store.close("finished" if report.done == report.total else "interrupted")
     analysis = None
     if report.done == report.total:
-        analysis = analyse(config, records, out, plots=plots)
+        analysis = analyse(config, records, out if analysis_dir is None else analysis_dir, plots=plots)
     return SweepRun(out, report.total, report.done, report.computed, report.elapsed_s, report.executor, analysis)
 
 

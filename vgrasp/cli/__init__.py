@@ -50,14 +50,24 @@ def _quiet_stdout() -> None:
         pass
 
 
+def _prog(args) -> str:
+    """The (sub)command's name for its messages: ``vgrasp rules check``, ``vgrasp render demo``. Only
+    ``render`` names a sub-command by ``source``: other commands' ``source`` is a file (``record --from``)."""
+    keys = ("command", "rules_command") + (("source",) if getattr(args, "command", None) == "render" else ())
+    return "vgrasp" + "".join(f" {v}" for k in keys if isinstance(v := getattr(args, k, None), str))
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()  # imports every command's module: a Ctrl-C here is still an interrupt
+    except KeyboardInterrupt:
+        print("vgrasp: interrupted", file=sys.stderr)
+        return policy.EXIT_INTERRUPTED
     try:
         args, extra = parser.parse_known_args(argv)
     except policy.UsageError as exc:
         return _error(exc.prog, exc)
-    prog = "vgrasp" + "".join(f" {v}" for k in ("command", "rules_command", "source")
-                              if isinstance(v := getattr(args, k, None), str))
+    prog = _prog(args)
     if extra:  # named by the (sub)command they were given to, not by the top level
         return _error(prog, f"unrecognized arguments: {' '.join(extra)} (see {prog} --help)")
     if not getattr(args, "func", None):

@@ -13,7 +13,9 @@
 * **Outputs**: ``--out`` is checked writable before any work (:func:`out_dir`, :func:`out_file`).
   A folder must be empty, or hold an earlier output of the same command (its files, listed in
   ``.vgrasp-out.json``, are replaced as a whole: no stale file survives), or — for a resumable
-  command — its own run store; anything else is refused unless ``--fresh`` clears it. Results are
+  command — its own run store; anything else is refused unless ``--fresh`` clears it (when the
+  command finishes, so a run that fails or is interrupted leaves the folder as it was; a resumable
+  command's folder is cleared at the start, as its new run store is written there). Results are
   written into a staging folder (a ``*.partial*`` file) and moved into place when the command
   finishes, so a failed run leaves nothing behind and an interrupted one says what it left.
 
@@ -306,6 +308,7 @@ class OutDir:
         self.resumable = resumable
         self.done = False
         self._previous: list[str] = []
+        self._clear_at_commit: list[str] = []
         p = self.path
         if p.exists() and not p.is_dir():
             raise InputError(f"{p}: exists and is not a folder; --out needs a folder")
@@ -319,7 +322,10 @@ class OutDir:
                                  f"entries: {shown}); use --fresh to clear it or choose another --out")
             if fresh and any(p.iterdir()):
                 _refuse_clear(p)
-                _clear(p)
+                if resumable:  # the run store starts afresh now: the command writes its new one here
+                    _clear(p)
+                else:  # cleared at commit, so a failed or interrupted run leaves the folder as it was
+                    self._clear_at_commit = sorted(e.name for e in p.iterdir() if e.name not in (MARKER, STAGING))
                 self._previous = []
             self.stage = p / STAGING
             if self.stage.exists():  # left by a killed run
@@ -373,6 +379,12 @@ class OutDir:
         if self.done:
             return []
         staged = sorted(q.relative_to(self.stage).as_posix() for q in self.stage.rglob("*") if q.is_file())
+        for name in self._clear_at_commit:  # --fresh: what the folder held before this run
+            q = self.path / name
+            if q.is_dir() and not q.is_symlink():
+                shutil.rmtree(q)
+            elif q.exists() or q.is_symlink():
+                q.unlink()
         for name in staged:
             dst = self.path / name
             dst.parent.mkdir(parents=True, exist_ok=True)
@@ -437,7 +449,7 @@ class OutFile:
             raise InputError(f"{self.path}: the output must end in {' or '.join(sfx)}, got "
                              f"{self.path.suffix or 'no suffix'}")
         if self.path.is_dir():
-            raise InputError(f"{self.path}: is a folder; --out needs a file name here")
+            raise InputError(f"{self.path}: is a folder; give a file name")
         parent = self.path.parent
         self._made: list[Path] = []
         if not parent.exists():

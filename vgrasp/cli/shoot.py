@@ -33,7 +33,7 @@ def register(subparsers) -> None:
                           "--grasp engine (default) the recorded hand must close on it and the engine decide")
     src.add_argument("--live", metavar="URL", nargs="?", const="ws://127.0.0.1:6437/v6.json", default=None,
                      help="gesture mode driven by the live Leap service (WebSocket v6, default "
-                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; always a fresh run in --out. "
+                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; a live session cannot resume, so an --out holding a run needs --fresh. "
                           "The first --calibration-frames frames that show the hand are a warm-up: they calibrate "
                           "the user's hand model (used for every hand id of that side) and are consumed, not "
                           "played into the trials")
@@ -146,6 +146,9 @@ def run(args) -> int:
     cfg = _config(args)
     out = Path(args.out)
     target = policy.out_dir(out, "shoot", fresh=args.fresh, resumable=True)  # checked before any trial
+    if args.live is not None and not args.fresh and (out / policy.RUN_STORE_FILES[0]).exists():
+        raise InputError(f"{out}: holds a run, and a live session cannot resume or share it; use --fresh to "
+                         f"replace it or choose another --out")
     if args.input is not None or args.live is not None:
         spec, cfg = _hand_input(args, cfg)
     elif args.hand_model is not None or args.calibration_frames is not None:
@@ -154,8 +157,7 @@ def run(args) -> int:
     if args.input is not None or args.live is not None:
         t0 = time.perf_counter()
         results = _run_input(args, cfg, spec, out)
-        target.commit()
-        return _report(args, out, results, time.perf_counter() - t0)
+        return _report(args, target, results, time.perf_counter() - t0)
     tasks = [Task(f"{mode}/{s:03d}", run_trial_task, (cfg.to_dict(), s, mode))
              for mode in cfg.modes for s in range(cfg.subjects)]
     t0 = time.perf_counter()
@@ -164,8 +166,7 @@ def run(args) -> int:
             progress_bar("shoot", enabled=not args.json) as update:
         run_tasks(store, tasks, executor, progress=update)
         results = store.results()
-    target.commit()
-    return _report(args, out, results, time.perf_counter() - t0)
+    return _report(args, target, results, time.perf_counter() - t0)
 
 
 #: How the human report names a calibration's ``model``.
@@ -173,11 +174,15 @@ _MODEL_WORDS = {"calibrated": "calibrated from the live warm-up", "default": "th
                 "file": "from --hand-model", "per_hand_id": "calibrated per hand id from the recording"}
 
 
-def _report(args, out: Path, results, wall: float) -> int:
+def _report(args, target, results, wall: float) -> int:
+    """Tables and figures staged, then moved into place with the run (so an interrupt while they are
+    written leaves none half-written), then the report."""
     from ..tasks.shooting.report import summarise, write_outputs
 
+    out = target.path
     summary = summarise(results)
-    write_outputs(out, results, summary)
+    write_outputs(target.stage, results, summary)
+    target.commit()
     sim = sum(r["sim_time_s"] for r in results)
     trial_wall = sum(r["wall_s"] for r in results)
     rtf = sim / trial_wall if trial_wall > 0 else 0.0

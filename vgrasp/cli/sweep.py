@@ -58,7 +58,7 @@ def run(args) -> int:
     with make_executor(args.workers, args.scheduler) as executor, \
             progress_bar(f"sweep {cfg.name}", enabled=not args.json) as update:
         res = run_sweep(cfg, out, executor, progress=update, fresh=args.fresh, command=sys.argv,
-                        plots=not args.no_plots)
+                        plots=not args.no_plots, analysis_dir=target.stage)
     target.commit()
     best = best_json(res.analysis) if res.analysis else {}
     if args.json:
