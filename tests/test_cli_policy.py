@@ -261,7 +261,7 @@ def test_an_interrupt_while_the_sweep_writes_its_analysis_leaves_the_last_one_wh
     assert main(["sweep", str(cfg), "--out", "run", "--workers", "0", "--json"]) == policy.EXIT_INTERRUPTED
     assert "the run store keeps every finished task" in capfd.readouterr().err
     after = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and not p.name.startswith("results.sqlite")}
-    assert after == before and not (run / policy.STAGING).exists()
+    assert after == before and not list(run.glob(policy.STAGING + "*"))
 
 
 # -- outputs ---------------------------------------------------------------------------------------
@@ -325,6 +325,25 @@ def test_fresh_clears_when_the_command_finishes_not_before(tmp_path):
     assert sorted(p.name for p in d.iterdir()) == [policy.MARKER, "b.png"]
 
 
+def test_staging_is_per_process_and_a_killed_runs_is_removed(tmp_path):
+    """A second command on the same folder never removes a running one's staged files; what a killed
+    run left (its process gone, or the old single name) is removed."""
+    d = tmp_path / "o"
+    d.mkdir()
+    alive = d / f"{policy.STAGING}-{os.getppid()}"  # a running process (pytest's parent)
+    alive.mkdir()
+    (alive / "a.png").write_text("staged by another run")
+    dead = d / f"{policy.STAGING}-{2 ** 31 - 7}"  # no such process
+    dead.mkdir()
+    (d / policy.STAGING).mkdir()  # the name before staging was per process
+    od = policy.out_dir(d, "grasps")  # staging folders are the policy's own: not foreign
+    assert od.stage.name == f"{policy.STAGING}-{os.getpid()}"
+    assert (alive / "a.png").is_file() and not dead.exists() and not (d / policy.STAGING).exists()
+    od.write_text("b.png", "1")
+    od.commit()
+    assert sorted(p.name for p in d.iterdir()) == [policy.MARKER, alive.name, "b.png"]
+
+
 def test_a_ctrl_c_while_the_commands_load_is_an_interrupt(monkeypatch, capsys):
     import vgrasp.cli as cli
 
@@ -332,6 +351,28 @@ def test_a_ctrl_c_while_the_commands_load_is_an_interrupt(monkeypatch, capsys):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "build_parser", slow_import)
+    assert cli.main(["grasps", "--help"]) == policy.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "vgrasp: interrupted\n"
+
+
+def test_a_ctrl_c_that_an_import_would_swallow_still_interrupts(monkeypatch, capsys):
+    """trimesh wraps optional imports in ``except BaseException``: a Ctrl-C arriving there used to be
+    lost (the command ran on). It is held back while the commands load and raised afterwards."""
+    import signal
+
+    import vgrasp.cli as cli
+
+    real = cli.build_parser
+
+    def swallowing_import():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+        except BaseException:  # noqa: BLE001 - what the library does
+            pass
+        return real()
+
+    monkeypatch.setattr(cli, "build_parser", swallowing_import)
     assert cli.main(["grasps", "--help"]) == policy.EXIT_INTERRUPTED
     assert capsys.readouterr().err == "vgrasp: interrupted\n"
 

@@ -10,7 +10,9 @@ from __future__ import annotations
 import importlib
 import os
 import pkgutil
+import signal
 import sys
+import threading
 
 from ..errors import InputError
 from . import policy
@@ -57,9 +59,26 @@ def _prog(args) -> str:
     return "vgrasp" + "".join(f" {v}" for k in keys if isinstance(v := getattr(args, k, None), str))
 
 
+def _load_parser() -> policy.Parser:
+    """:func:`build_parser`, which imports every command's module, with Ctrl-C noted instead of raised
+    meanwhile: a library that catches ``BaseException`` around an optional import (trimesh does) would
+    swallow the ``KeyboardInterrupt``. One that came is raised afterwards."""
+    if threading.current_thread() is not threading.main_thread():
+        return build_parser()
+    came = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: came.append(signum))
+    try:
+        parser = build_parser()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if came:
+        raise KeyboardInterrupt
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
-        parser = build_parser()  # imports every command's module: a Ctrl-C here is still an interrupt
+        parser = _load_parser()
     except KeyboardInterrupt:
         print("vgrasp: interrupted", file=sys.stderr)
         return policy.EXIT_INTERRUPTED

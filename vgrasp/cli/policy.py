@@ -36,7 +36,9 @@ from ..errors import InputError
 
 #: The marker file an output folder gets: which command wrote it and which files are its own.
 MARKER = ".vgrasp-out.json"
-#: Staging folder inside an output folder while a command runs (moved into place at the end).
+#: Staging folder inside an output folder while a command runs (moved into place at the end), one per
+#: process (``.vgrasp-partial-<pid>``), so a second command on the same folder never removes the
+#: first one's; a staging folder whose process is gone was left by a killed run and is removed.
 STAGING = ".vgrasp-partial"
 #: The run store of resumable commands (:mod:`vgrasp.runner.store`); a folder holding one is a run.
 RUN_STORE_FILES = ("results.sqlite", "results.sqlite-wal", "results.sqlite-shm", "results.sqlite.lock")
@@ -293,6 +295,25 @@ def _probe(folder: Path, target) -> None:
     os.unlink(name)
 
 
+def _own_entry(name: str) -> bool:
+    """The policy's own entries of an output folder: the marker and staging folders."""
+    return name == MARKER or name.startswith(STAGING)
+
+
+def _staging_alive(name: str) -> bool:
+    """Whether the process that owns staging folder ``name`` (``.vgrasp-partial-<pid>``) still runs."""
+    pid = name[len(STAGING) + 1:]
+    if not pid.isdigit() or int(pid) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
 class OutDir:
     """An output folder under the policy (module doc). Made by :func:`out_dir`.
 
@@ -325,10 +346,13 @@ class OutDir:
                 if resumable:  # the run store starts afresh now: the command writes its new one here
                     _clear(p)
                 else:  # cleared at commit, so a failed or interrupted run leaves the folder as it was
-                    self._clear_at_commit = sorted(e.name for e in p.iterdir() if e.name not in (MARKER, STAGING))
+                    self._clear_at_commit = sorted(e.name for e in p.iterdir() if not _own_entry(e.name))
                 self._previous = []
-            self.stage = p / STAGING
-            if self.stage.exists():  # left by a killed run
+            for e in p.iterdir():
+                if e.name.startswith(STAGING) and e.is_dir() and not _staging_alive(e.name):
+                    shutil.rmtree(e, ignore_errors=True)  # left by a killed run
+            self.stage = p / f"{STAGING}-{os.getpid()}"
+            if self.stage.exists():
                 shutil.rmtree(self.stage)
             self.stage.mkdir()
         except BaseException:
@@ -338,7 +362,7 @@ class OutDir:
 
     def _foreign(self) -> list[str]:
         """Entries of the folder that are not this command's own earlier output."""
-        entries = sorted(e.name for e in self.path.iterdir() if e.name not in (MARKER, STAGING))
+        entries = sorted(e.name for e in self.path.iterdir() if not _own_entry(e.name))
         if not entries:
             return []
         own: set[str] = set()

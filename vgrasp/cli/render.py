@@ -191,9 +191,10 @@ def _render(args, cfg, make_run) -> int:
 def _output(args):
     """The render's output, checked before anything runs: ``(target, path the sink writes, final path)``.
 
-    A ``.mp4`` / ``.avi`` name is a video (written as NAME.partial.SUFFIX, renamed when complete); a name
-    without a suffix (or an existing folder) a folder of PNG frames under the folder policy; any other
-    suffix is refused rather than silently becoming a folder.
+    A ``.mp4`` / ``.avi`` name is a video (written as NAME.partial.SUFFIX, renamed when complete; an
+    existing folder of that name is refused); a name without a suffix, or an existing folder whose name
+    is not a video's, a folder of PNG frames under the folder policy; any other suffix is refused
+    rather than silently becoming a folder.
     """
     default = args.out is None
     out = Path(args.out) if args.out else Path("vgrasp-render") / f"{args.source}{'-stereo' if args.stereo else ''}.mp4"
