@@ -83,7 +83,7 @@ def test_friction_check_json_contract(capsys):
         assert set(c) >= {"test", "object", "alpha_deg", "mass_kg", "squeeze_n", "measured_normal_n", "mu_theory",
                           "mu_physical", "ratio", "rules"}
         assert set(c["rules"]) == {"below", "above"} and len(c["measured_normal_n"]) == 2
-        assert c["ratio"] == pytest.approx(c["mu_physical"] / c["mu_theory"], rel=1e-5)
+        assert c["ratio"] == pytest.approx(c["mu_physical"] / c["mu_theory"], rel=1e-8)  # 9 figures, at any μ
     assert out["cases"][0]["alpha_deg"] is None and out["cases"][1]["alpha_deg"] == 20.0
     assert out["worst_ratio_dev"] == pytest.approx(max(abs(c["ratio"] - 1) for c in out["cases"]), abs=1e-6)
     assert out["worst_ratio_dev"] <= RATIO_DEV
@@ -103,6 +103,9 @@ def test_same_inputs_same_outputs():
     (["--object", "box", "--mass", "5", "--squeeze", "1"], "does not hold below"),
     (["--config", "/nonexistent.toml"], "no such file"), (["--offset", "0"], "--offset"),
     (["--offset", "60"], "--offset"), (["--test", "spin"], "invalid choice"),
+    # beyond what the check is measured to hold for: the default rules cannot accept a 50° wedge (its
+    # normals 80° apart), and the pads press short of a command above 30 N
+    (["--alpha", "50"], "<= 45"), (["--squeeze", "31"], "<= 30"),
     (["--test", "torsion", "--mass", "0.4", "--squeeze", "1", "--offset", "30"], "wrench_torsion_m"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):

@@ -70,7 +70,9 @@ def test_rules_only_and_flags(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("args, needle", [(("no_such_object",), "no_such_object"), (("box", "--n", "0"), "--n"),
-                                          (("box", "--squeeze", "0"), "--squeeze")])
+                                          (("box", "--squeeze", "0"), "--squeeze"),
+                                          (("box", "--squeeze", "31"), "<= 30"),
+                                          (("box", "--finger-force", "40"), "give --squeeze N")])
 def test_bad_input_is_one_line_exit_2(args, needle):
     r = _run(*args)
     lines = [ln for ln in r.stderr.splitlines() if not ln.startswith("pybullet build time")]

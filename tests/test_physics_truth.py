@@ -156,6 +156,8 @@ def test_squeeze_mode_is_validated():
         TruthProtocol(squeeze="hands")
     with pytest.raises(ValueError, match="squeeze_n"):
         TruthProtocol(squeeze_n=0)
+    with pytest.raises(ValueError, match=r"squeeze_n must be in \(0, 30\] N"):  # the pads' measured limit
+        TruthProtocol(squeeze_n=31)
 
 
 def _skin(world) -> bool:

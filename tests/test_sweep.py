@@ -355,6 +355,7 @@ def test_analysis_sweeps_the_torque_rule(serial_run, tmp_path):
 def test_physics_squeeze_is_validated_and_absent_from_the_resume_key_when_not_swept(tmp_path):
     base = 'name = "x"\nobjects = ["box"]\ncandidates = 2\n'
     for bad in ("physics_squeeze = [0.0]", "physics_squeeze = [2.0, 2.0]", "physics_squeeze = [true]",
+                "physics_squeeze = [40.0]",  # beyond the pads' measured MAX_SQUEEZE_N
                 'physics_squeeze = [3.0]\n[protocol]\nsqueeze = "motors"'):
         with pytest.raises(InputError, match="physics_squeeze"):
             load_sweep_config(_write(tmp_path, base + bad + "\n"))

@@ -30,6 +30,7 @@ from .configio import (Config, ConfigError, check_number, choice, choices, custo
 from .contacts import FingerContacts
 from .geometry.candidates import CandidateConfig
 from .geometry.fcl_contacts import finger_contacts_from_dict
+from .sim.squeeze import MAX_SQUEEZE_N
 from .rules import CandidateBatch, SettingsGrid, evaluate_configs, evaluate_settings
 from .runner import (
     RunStore,
@@ -89,7 +90,7 @@ def _squeezes(value, name: str) -> tuple[float, ...]:
     seq = (value,) if isinstance(value, (int, float)) else tuple(value) if isinstance(value, (list, tuple)) else None
     if seq is None:
         raise ValueError(f"{name} must be a list of pad forces > 0 (N), got {value!r:.80}")
-    out = tuple(check_number(v, name, gt=0, unit="N") for v in seq)  # as TruthProtocol.squeeze_n
+    out = tuple(check_number(v, name, gt=0, le=MAX_SQUEEZE_N, unit="N") for v in seq)  # as TruthProtocol.squeeze_n
     if len(set(out)) != len(out):
         raise ValueError(f"{name} must be distinct, got {list(seq)}")
     return out

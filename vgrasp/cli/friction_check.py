@@ -8,15 +8,11 @@ from ..config import PRESETS
 from . import policy
 from ._common import print_json
 
-#: The ranges a case may take (the wedge's faces must still close over the pinch; the squeeze and
-#: mass bounds are the library's Case bounds).
-ALPHA_RANGE_DEG = (0.0, 60.0)
-MASS_MAX_KG = 5.0
-SQUEEZE_MAX_N = 50.0
-
 
 def register(sub) -> None:
-    from ..validate.friction_check import BELOW, DEFAULT_ALPHAS_DEG, DEFAULT_MASSES_KG, LOAD_OBJECTS, MAX_OFFSET_M, TESTS
+    from ..sim.squeeze import MAX_SQUEEZE_N
+    from ..validate.friction_check import (ALPHA_MAX_DEG, BELOW, DEFAULT_ALPHAS_DEG, DEFAULT_MASSES_KG, LOAD_OBJECTS,
+                                           MASS_MAX_KG, MAX_OFFSET_M, TESTS)
 
     offset_max_mm = MAX_OFFSET_M * 1000  # the torsion test's centre-of-mass offsets: the library's Case bound
 
@@ -39,16 +35,19 @@ def register(sub) -> None:
         "γ (default 0.1 kg, 10 mm, each primitive); the rules judge it with the wrench LP's soft "
         "fingers and the torque rule at γ.",
     )
-    policy.add_json(p, "(cases, worst_ratio_dev)")
+    policy.add_json(p, '{"cases": [{"test", "object", "alpha_deg" (null but for wedges), "mass_kg", "squeeze_n", '
+                    '"measured_normal_n": [N per pad], "mu_theory", "mu_physical", "ratio" (mu_physical / mu_theory), '
+                    '"rules": {"below", "above"} (the verdicts at 0.9x and 1.1x), ...}], "worst_ratio_dev" (max |ratio - 1|)}')
     p.add_argument("--object", nargs="+", choices=LOAD_OBJECTS, metavar="NAME",
                    help=f"load-test objects ({', '.join(LOAD_OBJECTS)})")
     p.add_argument("--alpha", nargs="+", metavar="DEG",
-                   type=policy.number(*ALPHA_RANGE_DEG, open_min=True, open_max=True),
-                   help="wedge face angles, degrees in (0, 60)")
+                   type=policy.number(0.0, ALPHA_MAX_DEG, open_min=True),
+                   help=f"wedge face angles, degrees in (0, {ALPHA_MAX_DEG:g}] (the issue's range 10–40)")
     p.add_argument("--mass", nargs="+", metavar="KG", type=policy.number(0.0, MASS_MAX_KG, open_min=True),
                    help=f"object masses, kg in (0, {MASS_MAX_KG:g}]")
-    p.add_argument("--squeeze", nargs="+", metavar="N", type=policy.number(0.0, SQUEEZE_MAX_N, open_min=True),
-                   help=f"commanded force per pad, N in (0, {SQUEEZE_MAX_N:g}] (default 5, the rules' finger_force)")
+    p.add_argument("--squeeze", nargs="+", metavar="N", type=policy.number(0.0, MAX_SQUEEZE_N, open_min=True),
+                   help=f"commanded force per pad, N in (0, {MAX_SQUEEZE_N:g}] (default 5, the rules' finger_force; "
+                   "the pads are measured to press the command up to that)")
     p.add_argument("--test", nargs="+", choices=TESTS, metavar="TEST",
                    help=f"which tests to run ({', '.join(TESTS)}; default load and wedge, or torsion alone "
                    "with --offset)")

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..config import PAD_TORSIONS, PAIRINGS, PRESETS
 from ..errors import InputError
+from ..sim.squeeze import MAX_SQUEEZE_N
 from . import policy
 from ._common import print_json, progress
 
@@ -48,9 +49,10 @@ def register(subparsers) -> None:
                    "press it too unless --squeeze")
     p.add_argument("--physics-friction", type=policy.number(0), metavar="MU",
                    help="μ in physics (default: the material's μ)")
-    p.add_argument("--squeeze", type=policy.number(0, open_min=True), metavar="N",
-                   help="the ground truth's commanded normal force per pad, N (default: the rules' finger force, "
-                   "so the rules and the physics press alike; 5 unless --finger-force or --config says otherwise)")
+    p.add_argument("--squeeze", type=policy.number(0, MAX_SQUEEZE_N, open_min=True), metavar="N",
+                   help=f"the ground truth's commanded normal force per pad, N in (0, {MAX_SQUEEZE_N:g}] (the pads "
+                   "are measured to press the command up to that; default: the rules' finger force, so the rules "
+                   "and the physics press alike; 5 unless --finger-force or --config says otherwise)")
     p.add_argument("--no-physics", action="store_true", help="rules only (no ground truth)")
     p.add_argument("--pad-torsion", choices=PAD_TORSIONS, default=None,
                    help="the ground truth's pads: soft fingers resisting (2/3)·μ·N·a about their normals, or "
@@ -88,7 +90,11 @@ def _squeeze(args, base) -> float:
     the config's), so the rules and the physics judge the same premise (docs/tuning.md)."""
     if args.squeeze is not None:
         return float(args.squeeze)
-    return float(args.finger_force if args.finger_force is not None else base.finger_force)
+    force = float(args.finger_force if args.finger_force is not None else base.finger_force)
+    if force > MAX_SQUEEZE_N and not args.no_physics:
+        raise InputError(f"the physics pads press the rules' finger force, {force:g} N, and are measured to press "
+                         f"up to {MAX_SQUEEZE_N:g} N; give --squeeze N (at most {MAX_SQUEEZE_N:g}) or --no-physics")
+    return force
 
 
 def run(args) -> int:

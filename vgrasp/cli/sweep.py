@@ -31,7 +31,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--json", action="store_true",
                    help='print one JSON object {"out", "tasks": {"total", "done"}, "best": {MATERIAL: {...}}, "pooled": '
-                   '{...}, "default": {GROUP: {...}}}; "default" holds the shipped default configuration\'s metrics per group')
+                   '{...}, "default": {GROUP: {"f1", "precision", "recall", "accuracy", ...}}}; "default" holds the shipped '
+                   'default configuration\'s metrics for every group of "best" and "pooled"')
     p.set_defaults(func=run)
 
 

@@ -34,6 +34,11 @@ PARKED_PAD_FORCE_N = 50.0
 #: raw joint force overshoots the limit by centimetres in one step. 0.2 m/s with 20 g pads: the
 #: fastest-converging pair measured at 50 solver iterations (docs/physics_truth.md).
 PAD_SPEED_M_S = 0.2
+#: The largest commanded force per pad (N) the squeeze is measured to press: `vgrasp friction-check
+#: --squeeze S --mass 0.05 0.4` keeps worst_ratio_dev at 0.0072 with every pad at the command for
+#: S = 15, 20 and 30 N; at 40 N the pads press 30–40 N and the check fails (ratio 2.2). Commands
+#: above it are refused (the friction check, the truth's squeeze, `vgrasp grasps --squeeze`).
+MAX_SQUEEZE_N = 30.0
 #: getContactPoints field indices (PyBullet's documented order).
 _LINK_A, _NORMAL_FORCE = 3, 9
 

@@ -53,7 +53,7 @@ from ..objects.library import resolve_object
 from ..objects.spec import ObjectSpec
 from ..rules import ObjectProps, evaluate
 from ..sim.hand_body import HandBody, HandBodyConfig
-from ..sim.squeeze import PadSqueeze
+from ..sim.squeeze import MAX_SQUEEZE_N, PadSqueeze
 from ..sim.world import Sim, SimConfig
 from ..units import GRAVITY, quat_angle_deg
 
@@ -73,6 +73,14 @@ MU_REL_TOL = 0.01
 LOAD_OBJECTS = ("box", "cylinder", "sphere")
 DEFAULT_ALPHAS_DEG = (10.0, 25.0, 40.0)
 DEFAULT_MASSES_KG = (0.05, 0.2, 0.4)
+#: Wedge face angles a case may take, degrees in (0, ALPHA_MAX_DEG]: the pads' normals are 180° − 2α
+#: apart, so at 50° they are 80° apart and the default rules' opposition threshold (more than 80°)
+#: can accept no μ; measured to 45° (ratios within 0.0072), at 55° the ratio is 0.94.
+ALPHA_MAX_DEG = 45.0
+#: Heaviest object a case may take (kg). A load case also needs m·g / 2N within the bisection's
+#: ``mu_max`` (8): a heavier one for its squeeze is refused as not holding (1 N on 5 kg needs μ 24.5).
+#: The issue's range is 0.05–0.4 kg.
+MASS_MAX_KG = 5.0
 DEFAULT_WEDGE_MASS_KG = 0.1
 #: Verdicts are asked at these multiples of μ_physical (the issue's 0.9 / 1.1).
 BELOW, ABOVE = 0.9, 1.1
@@ -196,12 +204,12 @@ class Case:
             raise ValueError(f"only the torsion test takes an offset, got {self.offset_m!r} for {self.test!r}")
         if self.test in ("load", "torsion") and self.object not in LOAD_OBJECTS:
             raise ValueError(f"load objects are {list(LOAD_OBJECTS)}, got {self.object!r}")
-        if self.test == "wedge" and not (self.alpha_deg is not None and 0 < self.alpha_deg < 60):
-            raise ValueError(f"wedge alpha must be in (0, 60) degrees, got {self.alpha_deg!r}")
-        if not (math.isfinite(self.mass_kg) and 0 < self.mass_kg <= 5):
-            raise ValueError(f"mass must be in (0, 5] kg, got {self.mass_kg}")
-        if not (math.isfinite(self.squeeze_n) and 0 < self.squeeze_n <= 50):
-            raise ValueError(f"squeeze must be in (0, 50] N, got {self.squeeze_n}")
+        if self.test == "wedge" and not (self.alpha_deg is not None and 0 < self.alpha_deg <= ALPHA_MAX_DEG):
+            raise ValueError(f"wedge alpha must be in (0, {ALPHA_MAX_DEG:g}] degrees, got {self.alpha_deg!r}")
+        if not (math.isfinite(self.mass_kg) and 0 < self.mass_kg <= MASS_MAX_KG):
+            raise ValueError(f"mass must be in (0, {MASS_MAX_KG:g}] kg, got {self.mass_kg}")
+        if not (math.isfinite(self.squeeze_n) and 0 < self.squeeze_n <= MAX_SQUEEZE_N):
+            raise ValueError(f"squeeze must be in (0, {MAX_SQUEEZE_N:g}] N, got {self.squeeze_n}")
         if self.test == "torsion":
             # the rules judge it at ABOVE × the bisected γ (torsion_rules): refused here rather than after
             # the bisection when that γ would be beyond what a GraspConfig takes
@@ -632,9 +640,9 @@ def check_case(model: HandModel, case: Case, rules: GraspConfig | None = None,
         by_mode = {mode: verdicts(replace(rules, angle_mode=mode)) for mode in ANGLE_MODES}
         rec = {"test": case.test, "object": case.object, "alpha_deg": case.alpha_deg, "mass_kg": case.mass_kg,
                "squeeze_n": case.squeeze_n, "measured_normal_n": [round(v, 6) for v in forces],
-               "mu_theory": None if torsion else round(mu_theory, 6),
-               "mu_physical": None if torsion else round(mu_phys, 6),
-               "ratio": round(mu_phys / mu_theory, 6), "rules": verdict,
+               "mu_theory": None if torsion else _figures(mu_theory),
+               "mu_physical": None if torsion else _figures(mu_phys),
+               "ratio": _figures(mu_phys / mu_theory), "rules": verdict,
                "rules_right": verdict == RIGHT, "angle_mode": rules.angle_mode,
                "rules_by_angle_mode": by_mode,
                "pad_aim_deg": round(world.pinch.aim_deg, 3)}
@@ -676,6 +684,15 @@ def default_cases(objects=None, alphas=None, masses=None, squeezes=None, offsets
                for d in (offsets or DEFAULT_OFFSETS_M) for s in squeezes] if "torsion" in tests else []
     return (load if "load" in tests else []) + (wedge if "wedge" in tests else []) + \
         (torsion if "torsion" in tests else [])
+
+
+#: Significant figures of the reported μ and ratio: relative, so that ``ratio`` is
+#: ``mu_physical / mu_theory`` of the reported values to ~1e-9 at any μ (6 decimals were not, below μ 0.01).
+FIGURES = 9
+
+
+def _figures(x: float) -> float:
+    return float(f"{x:.{FIGURES}g}")
 
 
 def friction_check(model: HandModel, cases, rules: GraspConfig | None = None,

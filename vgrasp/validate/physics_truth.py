@@ -56,7 +56,7 @@ from ..hand.urdf import capsule_segment
 from ..objects.body import ObjectBody, load_object
 from ..objects.spec import ObjectSpec
 from ..sim.hand_body import HandBody, HandBodyConfig
-from ..sim.squeeze import PadSqueeze
+from ..sim.squeeze import MAX_SQUEEZE_N, PadSqueeze
 from ..sim.world import Sim, SimConfig
 from ..units import FINGERS, GRAVITY, mat_to_quat, quat_angle_deg
 
@@ -155,7 +155,7 @@ class TruthProtocol(Config):
     what = "protocol"
 
     squeeze: str = choice("pads", ("pads", "motors"))
-    squeeze_n: float = number(5.0, gt=0, unit="N")
+    squeeze_n: float = number(5.0, gt=0, le=MAX_SQUEEZE_N, unit="N")
     pad_torsion: str = choice("soft", PAD_TORSIONS)
     pad_reach_m: float = number(0.002, gt=0, unit="m")
     close_s: float = number(0.1, gt=0, unit="s")
@@ -369,7 +369,7 @@ class TruthWorld:
         if squeeze_n is not None:
             if self.protocol.squeeze != "pads":
                 raise ValueError(f"squeeze_n needs the pad squeeze, the protocol's is {self.protocol.squeeze!r}")
-            squeeze_n = check_number(squeeze_n, "squeeze_n", gt=0, unit="N")  # as the protocol's own
+            squeeze_n = check_number(squeeze_n, "squeeze_n", gt=0, le=MAX_SQUEEZE_N, unit="N")  # as the protocol's own
         from ..geometry.candidates import synergy_for
 
         t0 = time.perf_counter()
