@@ -67,6 +67,16 @@ def friction_angle_deg(mu):
     return float(a) if a.ndim == 0 else a
 
 
+#: Largest friction coefficient anywhere (a material's, the rules' μ, a physics μ): above 5 no real
+#: material pair is that sticky, and at μ 1e9 the wrench LP breaks down (fewer grasps force-closure
+#: than at 1e4, which cannot be).
+MAX_FRICTION = 5.0
+#: Largest object mass (kg) and disturbance (N) the rules take: a hand holds kilograms; at 1e300 kg
+#: the friction sums overflow to NaN and infinity.
+MAX_MASS_KG = 1000.0
+MAX_DISTURBANCE_N = 1e5
+#: Largest normal force per finger (N) the rules take: a human power grip totals a few hundred newtons.
+MAX_FINGER_FORCE_N = 1000.0
 #: The radius of a fingertip pad's contact patch with an object, m: a judgement call of the order of
 #: the human fingertip's patch at a few newtons (a patch ~1 cm across; the hand's distal pads are
 #: spheres of the fingers' 8–10 mm radii), not a value measured in this project (docs/physics_truth.md,
@@ -104,7 +114,7 @@ class MaterialOverride(Config):
     what = "material override"
 
     angle_deg: float | None = angle_deg(optional=True)
-    friction: float | None = number(None, ge=0, optional=True)
+    friction: float | None = number(None, ge=0, le=MAX_FRICTION, optional=True)
     angle_mode: str | None = choice(None, ANGLE_MODES, optional=True)
 
     def values(self) -> dict[str, Any]:
@@ -186,9 +196,9 @@ class GraspConfig(Config):
     pairing: str = choice("opposition", PAIRINGS)
     # μ = 0.5: judgement call, mid-range of dry finger-pad friction on plastics/wood (~0.3–0.8); tune per
     # material with the threshold sweep. docs/pybullet.md's squeeze test used 0.3.
-    friction: float = number(0.5, ge=0)
+    friction: float = number(0.5, ge=0, le=MAX_FRICTION)
     # 5 N per finger: docs/rules.md (geometry-only evaluation).
-    finger_force: float = number(5.0, gt=0, unit="N")
+    finger_force: float = number(5.0, gt=0, le=MAX_FINGER_FORCE_N, unit="N")
     # 1e-5 m² (= a 10 mm × 2 mm triangle): docs/rules.md.
     collinear_area: float = number(1e-5, ge=0, unit="m²")
     # The LP check is optional (docs/rules.md, "an optional mode"): off by default.

@@ -331,6 +331,12 @@ class Config:
 
 
 # -- files ---------------------------------------------------------------------------------------
+def one_line_text(exc: BaseException, limit: int = 120) -> str:
+    """An exception's message on one line, cut to ``limit`` characters."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
 def read_toml(path, what: str = "config") -> dict:
     """The parsed TOML document at ``path``."""
     p = Path(path)
@@ -341,6 +347,10 @@ def read_toml(path, what: str = "config") -> dict:
         raise ConfigError(f"cannot read {what} ({exc.strerror or exc})", path=str(p)) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML ({exc})", path=str(p)) from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"not a {what} TOML file (not UTF-8 text)", path=str(p)) from None
+    except ValueError as exc:  # e.g. an integer beyond Python's 4300-digit conversion limit
+        raise ConfigError(f"not a usable {what} TOML file ({one_line_text(exc)})", path=str(p)) from None
 
 
 def known_keys(cls, data: Mapping[str, Any], what: str | None = None) -> dict:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -24,7 +25,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .config import ANGLE_MODES, ANGLE_RANGE_DEG, PAD_CONTACT_RADIUS_M, PAIRINGS, GraspConfig, friction_angle_deg
+from .config import (ANGLE_MODES, ANGLE_RANGE_DEG, MAX_FINGER_FORCE_N, MAX_FRICTION, PAD_CONTACT_RADIUS_M, PAIRINGS,
+                     GraspConfig, friction_angle_deg)
 from .configio import (Config, ConfigError, check_number, choice, choices, custom, integer, number, numbers, table,
                        text)
 from .contacts import FingerContacts
@@ -77,10 +79,10 @@ def _physics_frictions(value, name: str) -> tuple:
     for v in pf:
         if v == MATERIAL:
             out.append(MATERIAL)
-        elif isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0:
+        elif isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 <= v <= MAX_FRICTION:
             out.append(float(v))
         else:
-            raise ValueError(f"{name} entries must be 'material' or numbers >= 0, got {v!r}")
+            raise ValueError(f"{name} entries must be 'material' or numbers in [0, {MAX_FRICTION:g}], got {v!r}")
     if not out or len({friction_label(v) for v in out}) != len(out):
         raise ValueError(f"{name} must be distinct and non-empty, got {list(pf)}")
     return tuple(out)
@@ -124,8 +126,9 @@ class SweepGrid(Config):
                                            lt=ANGLE_RANGE_DEG[1], unit="degrees", distinct=True)
     pairing: tuple[str, ...] = choices(PAIRINGS, PAIRINGS)
     friction: tuple[float, ...] = numbers((0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2), ge=0,
-                                          distinct=True)
-    finger_force: tuple[float, ...] = numbers((2.0, 5.0, 10.0), gt=0, unit="N", distinct=True)
+                                          le=MAX_FRICTION, distinct=True)
+    finger_force: tuple[float, ...] = numbers((2.0, 5.0, 10.0), gt=0, le=MAX_FINGER_FORCE_N, unit="N",
+                                              distinct=True)
     # Rule 2's threshold modes (docs/rules.md): "fixed" alone by default, so a grid written before the
     # other modes existed sweeps what it swept; "coulomb" and "friction" take θ_crit from the setting's μ.
     angle_mode: tuple[str, ...] = choices(("fixed",), ANGLE_MODES)
@@ -154,6 +157,16 @@ class SweepGrid(Config):
                 * len(self.angle_mode) * len(variants))
 
 
+#: Candidate indices per object a sweep may take: 100,000 (the shipped study takes 40; the tasks are
+#: built up front, and 10^9 ran the machine out of memory before any work).
+MAX_CANDIDATES = 100_000
+#: Settings a grid may have: the analysis holds a verdict per candidate and setting in memory
+#: (the largest shipped grid, study_pads_soft_torque.toml, has 14,850).
+MAX_SETTINGS = 1_000_000
+#: What a sweep's name may be: it names the default output folder, ``sweeps/NAME``.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+
 @dataclass(frozen=True)
 class SweepConfig(Config):
     """A sweep: objects × candidates × physics frictions, scored over a grid of rule settings.
@@ -174,7 +187,7 @@ class SweepConfig(Config):
 
     name: str = text()
     objects: tuple[str, ...] = custom(convert=_names)
-    candidates: int = integer(ge=1)
+    candidates: int = integer(ge=1, le=MAX_CANDIDATES)
     seed: int = integer(0, ge=0)
     hand: str = choice("right", ("right", "left"))
     physics_friction: tuple = custom((MATERIAL,), _physics_frictions)
@@ -185,6 +198,12 @@ class SweepConfig(Config):
     batch: int | None = integer(None, ge=1, optional=True)
 
     def __post_init__(self):
+        if not NAME_PATTERN.fullmatch(self.name):
+            raise ConfigError(f"name must be a plain name (letters, digits, '.', '_', '-'; it names the default "
+                              f"output folder sweeps/NAME), got {self.name!r:.80}")
+        if len(self.grid) > MAX_SETTINGS:
+            raise ConfigError(f"grid: {len(self.grid):,} settings, more than the {MAX_SETTINGS:,} the analysis holds "
+                              f"in memory with the candidates; sweep fewer values per axis")
         if self.physics_squeeze and self.protocol.squeeze != "pads":
             raise ConfigError(f"physics_squeeze needs the pad squeeze ([protocol] squeeze = \"pads\"), "
                               f"got squeeze = {self.protocol.squeeze!r}")

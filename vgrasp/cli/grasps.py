@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import PAD_TORSIONS, PAIRINGS, PRESETS
+from ..config import MAX_FRICTION, PAD_TORSIONS, PAIRINGS, PRESETS
 from ..errors import InputError
 from ..sim.squeeze import MAX_SQUEEZE_N
 from . import policy
@@ -42,12 +42,12 @@ def register(subparsers) -> None:
     policy.add_config(p, "a GraspConfig (flags override it)", PRESETS)
     p.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help="Rule 2 threshold θ in degrees")
     p.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition)")
-    p.add_argument("--friction", type=policy.number(0), metavar="MU",
+    p.add_argument("--friction", type=policy.number(0, MAX_FRICTION), metavar="MU",
                    help="rule friction μ (default: the material's rule override, else its μ)")
     p.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N",
                    help="the rules' normal force per finger, N (default 5, or the config's); the physics pads "
                    "press it too unless --squeeze")
-    p.add_argument("--physics-friction", type=policy.number(0), metavar="MU",
+    p.add_argument("--physics-friction", type=policy.number(0, MAX_FRICTION), metavar="MU",
                    help="μ in physics (default: the material's μ)")
     p.add_argument("--squeeze", type=policy.number(0, MAX_SQUEEZE_N, open_min=True), metavar="N",
                    help=f"the ground truth's commanded normal force per pad, N in (0, {MAX_SQUEEZE_N:g}] (the pads "
@@ -83,6 +83,24 @@ def _config(args, base, material):
                             finger_force=args.finger_force)
     except ValueError as e:
         raise InputError(str(e)) from None
+
+
+#: How far a saved candidate's joint angle may lie outside the hand model's limits (rad): round-off
+#: of a file written by this tool, not a pose the hand cannot take.
+LIMIT_SLACK_RAD = 1e-6
+
+
+def _check_limits(cands, model, path) -> None:
+    """Refuse a candidates file whose angles the hand cannot take (a recording's are clamped; a
+    file's are the grasp as it is judged and simulated, so they are not)."""
+    lim = np.asarray(model.limits)  # (5, 4, 2)
+    for c in cands:
+        q = np.asarray(c.angles)
+        bad = np.argwhere((q < lim[..., 0] - LIMIT_SLACK_RAD) | (q > lim[..., 1] + LIMIT_SLACK_RAD))
+        if len(bad):
+            f, j = (int(x) for x in bad[0])
+            raise InputError(f"{path}: candidate {c.index}: joint {j} of finger {f} is {q[f, j]:.4g} rad, outside the "
+                             f"hand's limits [{lim[f, j, 0]:.4g}, {lim[f, j, 1]:.4g}]")
 
 
 def _squeeze(args, base) -> float:
@@ -125,6 +143,7 @@ def run(args) -> int:
             head = path.read_text(encoding="utf-8", errors="replace")[:200]
             if '"vgrasp-candidates"' in head:
                 cands = load_candidates(path)
+                _check_limits(cands, pipe.model, path)
             else:
                 pos = args.object_position if args.object_position is not None else (0.0, 0.0, 0.2)
                 cands = candidates_from_recording(path, pipe.model, obj.spec.name, pos, every=args.every,

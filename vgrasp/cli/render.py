@@ -6,6 +6,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..observe import progress_observer
+from ..config import MAX_FRICTION
 from . import policy
 from ._common import print_json, progress
 
@@ -68,7 +69,7 @@ def register(sub) -> None:
                    help="candidate indices to run, one after another (default 0)")
     policy.add_seed(g, 0, "candidate RNG seed (as `vgrasp grasps`)")
     policy.add_hand(g, "right", "hand model (default right)")
-    g.add_argument("--physics-friction", type=policy.number(0), metavar="MU", help="μ in physics (default: the material's μ)")
+    g.add_argument("--physics-friction", type=policy.number(0, MAX_FRICTION), metavar="MU", help="μ in physics (default: the material's μ)")
     _common(g)
     h = s.add_parser("shoot", help="a shooting trial: the arm world from behind the arm, the grasp in the hand world",
                      description="Run one subject × mode of the shooting trial (as `vgrasp shoot`) and render it: "

@@ -7,7 +7,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..config import PAIRINGS, PRESETS, GraspConfig, load_config
+from ..config import (MAX_DISTURBANCE_N, MAX_FINGER_FORCE_N, MAX_FRICTION, MAX_MASS_KG, PAIRINGS, PRESETS, GraspConfig,
+                      load_config)
 from ..contacts import ELEMENTS, Contact
 from ..errors import InputError
 from ..rules import ObjectProps, evaluate
@@ -41,7 +42,7 @@ def register(subparsers) -> None:
     policy.add_config(c, "a GraspConfig (flags override it)", PRESETS)
     c.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help="Rule 2 threshold θ in degrees (default 90, strict >)")
     c.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition; the seed's literal all-pairs is --config seed001)")
-    c.add_argument("--friction", type=policy.number(0), metavar="MU", help="default friction coefficient μ (default 0.5)")
+    c.add_argument("--friction", type=policy.number(0, MAX_FRICTION), metavar="MU", help="default friction coefficient μ (default 0.5)")
     c.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N", help="normal force per finger without a force (default 5)")
     c.add_argument("--collinear-area", type=policy.number(0), metavar="M2", help="Rule 1 collinearity area in m² (default 1e-5)")
     c.add_argument("--wrench", action="store_true", help="also run the stricter wrench-space LP check")
@@ -83,6 +84,8 @@ def _load(path: str) -> Any:
         raise InputError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno} column {exc.colno})") from None
     except RecursionError:
         raise InputError(f"{p}: JSON nested too deeply") from None
+    except ValueError as exc:  # an integer beyond Python's 4300-digit conversion limit
+        raise InputError(f"{p}: not usable JSON ({' '.join(str(exc).split())[:120]})") from None
 
 
 def _bad_constant(p: Path, c: str):
@@ -121,11 +124,11 @@ def parse_case(raw: Any, where: str) -> tuple[str, list[Contact], ObjectProps, l
     if unknown:
         raise InputError(f"{where}.object: unknown keys {sorted(unknown)} (allowed: {sorted(_OBJECT_KEYS)})")
     mass = _number(obj["mass"], f"{where}.object.mass")
-    if mass <= 0:
-        raise InputError(f"{where}.object.mass must be > 0 kg, got {obj['mass']}")
+    if not 0 < mass <= MAX_MASS_KG:
+        raise InputError(f"{where}.object.mass must be in (0, {MAX_MASS_KG:g}] kg, got {obj['mass']}")
     friction = None if obj.get("friction") is None else _number(obj["friction"], f"{where}.object.friction")
-    if friction is not None and friction < 0:
-        raise InputError(f"{where}.object.friction must be >= 0, got {obj['friction']}")
+    if friction is not None and not 0 <= friction <= MAX_FRICTION:
+        raise InputError(f"{where}.object.friction must be in [0, {MAX_FRICTION:g}], got {obj['friction']}")
     material = obj.get("material")
     if material is not None and not isinstance(material, str):
         raise InputError(f"{where}.object.material must be a string, got {json.dumps(material)[:60]}")
@@ -152,11 +155,15 @@ def parse_case(raw: Any, where: str) -> tuple[str, list[Contact], ObjectProps, l
         pos = _vec(c["position"], f"{cw}.position")
         nrm = _vec(c["normal"], f"{cw}.normal")
         force = None if c.get("force") is None else _number(c["force"], f"{cw}.force")
+        if force is not None and force > MAX_FINGER_FORCE_N:
+            raise InputError(f"{cw}.force must be at most {MAX_FINGER_FORCE_N:g} N, got {c['force']}")
         try:
             contacts.append(Contact(point=pos, normal=nrm, force=force, finger=finger, bone=c.get("bone")))
         except ValueError as exc:
             raise InputError(f"{cw}: {exc}") from None
     dist = None if raw.get("disturbance") is None else _vec(raw["disturbance"], f"{where}.disturbance")
+    if dist is not None and math.hypot(*dist) > MAX_DISTURBANCE_N:
+        raise InputError(f"{where}.disturbance must be at most {MAX_DISTURBANCE_N:g} N, got {raw['disturbance']}")
     return name, contacts, props, dist
 
 

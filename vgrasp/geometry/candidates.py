@@ -104,6 +104,14 @@ SMOOTH_RADIUS_M = 0.01
 PLACED_REACH_M = {1: 0.085, 2: 0.080}
 
 
+#: Most attempts a candidate index may take (each an inverse-kinematics solve or a closing, ~1–10 ms):
+#: 1,000, so an object where every attempt fails still costs seconds, not hours.
+MAX_ATTEMPTS = 1000
+#: Most surface samples: the antipodal pairs are found over all sample pairs at once (N² × 3 floats,
+#: ~400 MB at 4,000; the default is 400).
+MAX_SURFACE_SAMPLES = 4000
+
+
 @dataclass(frozen=True)
 class CandidateConfig(Config):
     """How candidates are sampled (lengths in m, angles in degrees).
@@ -169,7 +177,7 @@ class CandidateConfig(Config):
     antipodal_fraction: float = number(0.75, ge=0, le=1)
     all_fingers_fraction: float = number(0.4, ge=0, le=1)
     antipodal_angle_deg: float = number(25.0, gt=0, lt=90, unit="degrees")
-    surface_samples: int = integer(400, ge=1)
+    surface_samples: int = integer(400, ge=1, le=MAX_SURFACE_SAMPLES)
     max_width_m: float = number(0.10, gt=0, unit="m")
     edge_clearance_m: float = number(0.012, gt=0, unit="m")
     flat_angle_deg: float = number(30.0, gt=0, lt=180, unit="degrees")
@@ -181,8 +189,8 @@ class CandidateConfig(Config):
     retreat_step_m: float = number(0.004, gt=0, unit="m")
     max_retreat_m: float = number(0.12, gt=0, unit="m")
     approach_start_m: float = number(0.12, gt=0, unit="m")
-    max_attempts: int = integer(12, ge=1)
-    placed_attempts: int = integer(6, ge=1)
+    max_attempts: int = integer(12, ge=1, le=MAX_ATTEMPTS)
+    placed_attempts: int = integer(6, ge=1, le=MAX_ATTEMPTS)
     tolerance_m: float = number(CONTACT_TOLERANCE_M, ge=0, lt=0.2, unit="m")
 
 
@@ -896,6 +904,8 @@ def load_candidates(path) -> list[GraspCandidate]:
         head = json.loads(lines[0])
     except json.JSONDecodeError as e:
         raise InputError(f"{p}: line 1 is not JSON ({e.msg})") from None
+    except (RecursionError, ValueError):
+        raise InputError(f"{p}: line 1 is not a {CANDIDATE_FORMAT} header (nested too deeply, or a number too long)") from None
     if not isinstance(head, dict) or head.get("format") != CANDIDATE_FORMAT:
         raise InputError(f"{p}: not a {CANDIDATE_FORMAT} file (line 1 is {lines[0][:60]!r})")
     out = []
@@ -906,6 +916,8 @@ def load_candidates(path) -> list[GraspCandidate]:
             out.append(GraspCandidate.from_dict(json.loads(line)))
         except (json.JSONDecodeError, ValueError, TypeError) as e:
             raise InputError(f"{p}: line {n}: {e}") from None
+        except RecursionError:
+            raise InputError(f"{p}: line {n}: JSON nested too deeply") from None
     return out
 
 

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pybullet
 
+from .._quiet import silenced
 from ..units import quat_to_mat
 from .decompose import DecompositionConfig
 from .geometry import ObjectGeometry
@@ -147,8 +148,11 @@ def load_object(sim, obj, position=(0.0, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 
     p, q = _pose(position, orientation)
     prepared = prepare_object(obj, sim=sim, cache_dir=cache_dir, decomposition=decomposition)
     c = sim.client
-    body = c.loadURDF(str(prepared.urdf), basePosition=p, baseOrientation=q, useFixedBase=bool(fixed),
-                      flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+    # PyBullet's importer prints its warnings (e.g. on a visual file it cannot read) on the C stdout,
+    # which would break a command's one JSON object there
+    with silenced("stdout"):
+        body = c.loadURDF(str(prepared.urdf), basePosition=p, baseOrientation=q, useFixedBase=bool(fixed),
+                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
     c.changeDynamics(body, -1, lateralFriction=obj.material.friction, restitution=obj.material.restitution,
                      rollingFriction=0.0, spinningFriction=0.0)
     return ObjectBody(body_id=body, spec=obj, prepared=prepared, sim=sim)

@@ -29,6 +29,12 @@ log = logging.getLogger(__name__)
 CONVEX_VOLUME_RATIO = 0.99
 #: A repaired mesh enclosing less than this share of its hull's volume is a sheet, not a solid: refuse.
 MIN_SOLID_RATIO = 1e-4
+#: The sizes a mesh may have, largest extent in m (after its scale). Below 1 mm it is of the order of
+#: the contacts' 1 mm tolerance and far below a fingertip pad's radius (and trimesh's face normals of
+#: a 0.1 µm cube are zero); above 10 m it is no object a hand holds — most often a mesh exported in
+#: millimetres, which wants ``scale = 0.001`` — and coordinates of 1e300 overflow the repair.
+MIN_EXTENT_M = 1e-3
+MAX_EXTENT_M = 10.0
 #: Faces above which a warning is logged: hull/decomposition size costs physics time (docs/pybullet.md).
 LARGE_MESH_FACES = 50_000
 #: Seams narrower than this (m) between the bodies of a hull set are closed by the union: each convex
@@ -305,10 +311,26 @@ def process_mesh(path, scale=(1.0, 1.0, 1.0)) -> ProcessedMesh:
     return ProcessedMesh(mesh, repaired.repairs, bodies=bodies, surface=surface, surface_note=note)
 
 
+def check_size(mesh: trimesh.Trimesh, label: str) -> None:
+    """Refuse a mesh (the whole object, after its scale) whose largest extent over the vertices its faces
+    use is outside :data:`MIN_EXTENT_M` – :data:`MAX_EXTENT_M`; non-finite vertices are refused by
+    :func:`repair_mesh`."""
+    v = np.asarray(mesh.vertices, dtype=float)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    used = v[np.unique(f[(f >= 0) & (f < len(v))])]
+    used = used[np.all(np.isfinite(used), axis=1)]
+    extent = float(np.ptp(used, axis=0).max()) if len(used) else 0.0
+    if len(used) and not MIN_EXTENT_M <= extent <= MAX_EXTENT_M:
+        hint = " (a mesh in millimetres wants scale = 0.001)" if extent > MAX_EXTENT_M else ""
+        raise InputError(f"{label}: the mesh is {extent:.3g} m across, outside the {MIN_EXTENT_M:g}–{MAX_EXTENT_M:g} m "
+                         f"an object to grasp may be{hint}")
+
+
 def _repaired(path, scale) -> ProcessedMesh:
     mesh = read_mesh(path)
     t = scale_matrix(scale)
     mesh.apply_transform(t)
+    check_size(mesh, str(path))
     try:
         return repair_mesh(mesh, str(path))
     except InputError:

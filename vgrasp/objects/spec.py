@@ -43,7 +43,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..config import MaterialOverride
+from ..config import MAX_FRICTION, MaterialOverride
 from ..configio import Config, ConfigError, number, table, text
 from ..errors import InputError
 from .materials import DEFAULT_PRESET, PRESETS
@@ -57,7 +57,7 @@ DIRECTION_TOL = 1e-6
 #: Scale bounds: a mesh authored in millimetres needs 1e-3, one in metres 1; outside this is a typo.
 SCALE_RANGE = (1e-6, 1e3)
 #: Friction bounds for μ (PyBullet accepts any ≥ 0; above 5 no real material pair is that sticky).
-FRICTION_RANGE = (0.0, 5.0)
+FRICTION_RANGE = (0.0, MAX_FRICTION)
 #: Density bounds in kg/m³: aerogel-ish foam (~1) to osmium (22,590).
 DENSITY_RANGE = (1.0, 25_000.0)
 

@@ -32,8 +32,8 @@ def _floats(text: str | None, n: int, default: float, label: str) -> tuple[float
         vals = tuple(float(x) for x in text.split())
     except ValueError:
         raise InputError(f"{label}: expected {n} numbers, got {text!r}") from None
-    if len(vals) != n:
-        raise InputError(f"{label}: expected {n} numbers, got {text!r}")
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{label}: expected {n} finite numbers, got {text!r}")
     return vals
 
 
@@ -48,7 +48,7 @@ def _mesh_of(element: ET.Element, base: Path, label: str) -> tuple[Path, tuple[f
     if origin is not None:
         xyz = _floats(origin.get("xyz"), 3, 0.0, f"{label}: origin xyz")
         rpy = _floats(origin.get("rpy"), 3, 0.0, f"{label}: origin rpy")
-        if max(abs(x) for x in xyz + rpy) > ORIGIN_TOL:
+        if not all(abs(x) <= ORIGIN_TOL for x in xyz + rpy):  # a NaN is not identity either
             raise InputError(f"{label}: a mesh <origin> other than identity is not supported, got "
                              f"xyz={list(xyz)} rpy={list(rpy)}")
     filename = shape.get("filename")

@@ -80,6 +80,11 @@ def _axes(axes, name: str) -> str:
     return axes
 
 
+#: Longest a protocol phase may be (s): a phase is ~0.1–0.25 s of physics per candidate (the shake one
+#: period of ``shake_hz``); 10 s is 40× the hold, and ``hold_s = 1e9`` ran without end.
+MAX_PHASE_S = 10.0
+
+
 @dataclass(frozen=True)
 class TruthProtocol(Config):
     """The physics ground-truth protocol (see the module docstring). SI units.
@@ -158,21 +163,21 @@ class TruthProtocol(Config):
     squeeze_n: float = number(5.0, gt=0, le=MAX_SQUEEZE_N, unit="N")
     pad_torsion: str = choice("soft", PAD_TORSIONS)
     pad_reach_m: float = number(0.002, gt=0, unit="m")
-    close_s: float = number(0.1, gt=0, unit="s")
-    settle_s: float = number(0.1, gt=0, unit="s")
+    close_s: float = number(0.1, gt=0, le=MAX_PHASE_S, unit="s")
+    settle_s: float = number(0.1, gt=0, le=MAX_PHASE_S, unit="s")
     overshoot: float = number(0.1, ge=0)
     finger_torque_nm: float = number(0.3, gt=0, unit="N·m")
     finger_position_gain: float = number(0.05, ge=0)
     finger_velocity_gain: float = number(0.3, ge=0)
     palm_max_force_n: float = number(60.0, gt=0, unit="N")
-    hold_s: float = number(0.25, ge=0, unit="s")
+    hold_s: float = number(0.25, ge=0, le=MAX_PHASE_S, unit="s")
     shake_accel: float = number(0.3 * GRAVITY, ge=0, unit="m/s²")
-    shake_hz: float = number(4.0, gt=0, unit="Hz")
+    shake_hz: float = number(4.0, ge=1.0 / MAX_PHASE_S, unit="Hz")
     axes: str = custom("xyz", _axes)
     tolerance_m: float = number(0.01, gt=0, unit="m")
     rotation_limit_deg: float | None = number(None, gt=0, le=180, unit="degrees", optional=True)
     drop_distance_m: float = number(0.05, gt=0, unit="m")
-    drop_check_s: float = number(0.2, gt=0, unit="s")
+    drop_check_s: float = number(0.2, gt=0, le=MAX_PHASE_S, unit="s")
     solver_iterations: int = integer(50, ge=1, le=1000)
     # 0.05 s: above it PyBullet's contact resolution degrades visibly; 1/240 s is its default step.
     timestep_s: float = number(1.0 / 240.0, gt=0, le=0.05, unit="s")
