@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from default_errors import TURN_DEG, classify
-from run_records import friction_label, missing
+from run_records import friction_label, judged, missing, read_records
 from vgrasp.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -164,11 +164,7 @@ def _main(a) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from run_records import judged, read_records
-    from vgrasp.geometry.candidates import CandidateConfig
-    from vgrasp.sweep import load_sweep_config
-    from vgrasp.validate.physics_truth import TruthProtocol
-    from vgrasp.validate.pipeline import Pipeline
+    from vgrasp.sweep import load_sweep_config, setup_pipeline
 
     label = friction_label(a.physics_mu)
     cases = [parse_case(c) for c in a.cases]
@@ -181,9 +177,7 @@ def _main(a) -> int:
         if r["accepted"] == r["stable"]:
             raise InputError(f"{case[0]}#{case[1]}: the default and physics agree on it "
                              f"({'accepted and held' if r['stable'] else 'refused and dropped'})")
-    setup = load_sweep_config(a.sweep).setup()
-    pipe = Pipeline(setup["hand"], CandidateConfig(**setup["candidate"]), TruthProtocol(**setup["protocol"]),
-                    setup["seed"])
+    pipe = setup_pipeline(load_sweep_config(a.sweep).setup())
     try:
         shots = [render_case(pipe, rows[c], label, records[c]["truth"][label]) for c in cases]
     finally:

@@ -294,12 +294,18 @@ def check_names(config: SweepConfig, source=None) -> None:
 
 
 # -- tasks ----------------------------------------------------------------------------------------------
+def setup_pipeline(setup: dict) -> Pipeline:
+    """A new :class:`~vgrasp.validate.pipeline.Pipeline` for a sweep's :meth:`SweepConfig.setup`: its hand,
+    candidate config, protocol and seed (a sweep's candidates and truth, rerun exactly)."""
+    return Pipeline(setup["hand"], CandidateConfig(**setup["candidate"]), TruthProtocol(**setup["protocol"]),
+                    setup["seed"])
+
+
 def _pipeline(setup: dict) -> Pipeline:
     key = "vgrasp.sweep.pipeline:" + manifest_hash(setup)[:16]
 
     def make() -> Pipeline:
-        return Pipeline(setup["hand"], CandidateConfig(**setup["candidate"]), TruthProtocol(**setup["protocol"]),
-                        setup["seed"])
+        return setup_pipeline(setup)
 
     return worker_resource(key, make)
 
@@ -614,4 +620,4 @@ def best_json(analysis: dict) -> dict:
 
 __all__ = ["SweepConfig", "SweepGrid", "SweepRun", "analyse", "best_json", "default_json",
            "build_tasks", "group_name", "load_sweep_config", "object_coms", "pooled_json",
-           "run_sweep", "sweep_config_from_dict", "sweep_item", "torque_label"]
+           "run_sweep", "setup_pipeline", "sweep_config_from_dict", "sweep_item", "torque_label"]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import MAX_FRICTION, PAD_TORSIONS, PAIRINGS, PRESETS
+from ..config import MAX_FINGER_FORCE_N, MAX_FRICTION, PAD_TORSIONS, PAIRINGS, PRESETS
 from ..errors import InputError
 from ..sim.squeeze import MAX_SQUEEZE_N
 from . import policy
@@ -44,7 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition)")
     p.add_argument("--friction", type=policy.number(0, MAX_FRICTION), metavar="MU",
                    help="rule friction μ (default: the material's rule override, else its μ)")
-    p.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N",
+    p.add_argument("--finger-force", type=policy.number(0, MAX_FINGER_FORCE_N, open_min=True), metavar="N",
                    help="the rules' normal force per finger, N (default 5, or the config's); the physics pads "
                    "press it too unless --squeeze")
     p.add_argument("--physics-friction", type=policy.number(0, MAX_FRICTION), metavar="MU",

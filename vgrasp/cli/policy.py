@@ -249,12 +249,17 @@ def _refuse_clear(path: Path) -> None:
                          f"it); choose another --out")
 
 
+def _remove(entry: Path) -> None:
+    """Remove a file, a symlink (not what it points to) or a folder tree."""
+    if entry.is_dir() and not entry.is_symlink():
+        shutil.rmtree(entry)
+    elif entry.exists() or entry.is_symlink():
+        entry.unlink()
+
+
 def _clear(path: Path) -> None:
     for child in path.iterdir():
-        if child.is_dir() and not child.is_symlink():
-            shutil.rmtree(child)
-        else:
-            child.unlink()
+        _remove(child)
 
 
 def _mkdirs(path: Path) -> list[Path]:
@@ -351,9 +356,7 @@ class OutDir:
             for e in p.iterdir():
                 if e.name.startswith(STAGING) and e.is_dir() and not _staging_alive(e.name):
                     shutil.rmtree(e, ignore_errors=True)  # left by a killed run
-            self.stage = p / f"{STAGING}-{os.getpid()}"
-            if self.stage.exists():
-                shutil.rmtree(self.stage)
+            self.stage = p / f"{STAGING}-{os.getpid()}"  # this process's own old one was removed above
             self.stage.mkdir()
         except BaseException:
             _rmdirs(self._made)
@@ -396,19 +399,15 @@ class OutDir:
         """Move the staged files into place (each with an atomic rename), remove the previous output's
         files that were not rewritten, and record the folder's files in the marker.
 
-        A resumable command's folder is its run: the store and the analysis files are written in
-        place (not staged), rewritten by every run of the same command, so nothing of the previous
-        output is removed — its marker lists those files too, and removing the ones not staged would
-        delete the run store and every result of a finished run that is run again."""
+        A resumable command's folder is its run: its store is written in place (not staged) and its
+        marker lists it, so nothing of the previous output is removed — the staged analysis replaces
+        its own files, and removing the ones not staged would delete the run store of a finished run
+        that is run again."""
         if self.done:
             return []
         staged = sorted(q.relative_to(self.stage).as_posix() for q in self.stage.rglob("*") if q.is_file())
         for name in self._clear_at_commit:  # --fresh: what the folder held before this run
-            q = self.path / name
-            if q.is_dir() and not q.is_symlink():
-                shutil.rmtree(q)
-            elif q.exists() or q.is_symlink():
-                q.unlink()
+            _remove(self.path / name)
         for name in staged:
             dst = self.path / name
             dst.parent.mkdir(parents=True, exist_ok=True)

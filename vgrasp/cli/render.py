@@ -4,9 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..config import MAX_FRICTION
 from ..errors import InputError
 from ..observe import progress_observer
-from ..config import MAX_FRICTION
 from . import policy
 from ._common import print_json, progress
 

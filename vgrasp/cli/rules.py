@@ -9,6 +9,7 @@ from typing import Any
 
 from ..config import (MAX_DISTURBANCE_N, MAX_FINGER_FORCE_N, MAX_FRICTION, MAX_MASS_KG, PAIRINGS, PRESETS, GraspConfig,
                       load_config)
+from ..configio import one_line_text
 from ..contacts import ELEMENTS, Contact
 from ..errors import InputError
 from ..rules import ObjectProps, evaluate
@@ -40,10 +41,10 @@ def register(subparsers) -> None:
     c.add_argument("file", metavar="FILE.json", type=policy.input_file, help="the case file")
     policy.add_json(c, '{"cases": [...]}')
     policy.add_config(c, "a GraspConfig (flags override it)", PRESETS)
-    c.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help="Rule 2 threshold θ in degrees (default 90, strict >)")
+    c.add_argument("--angle", type=policy.number(0, 180), metavar="DEG", help=f"Rule 2 threshold θ in degrees (default {GraspConfig().angle_deg:g}, strict >)")
     c.add_argument("--pairing", choices=PAIRINGS, help="Rule 2 pairing (default opposition; the seed's literal all-pairs is --config seed001)")
     c.add_argument("--friction", type=policy.number(0, MAX_FRICTION), metavar="MU", help="default friction coefficient μ (default 0.5)")
-    c.add_argument("--finger-force", type=policy.number(0, open_min=True), metavar="N", help="normal force per finger without a force (default 5)")
+    c.add_argument("--finger-force", type=policy.number(0, MAX_FINGER_FORCE_N, open_min=True), metavar="N", help="normal force per finger without a force (default 5)")
     c.add_argument("--collinear-area", type=policy.number(0), metavar="M2", help="Rule 1 collinearity area in m² (default 1e-5)")
     c.add_argument("--wrench", action="store_true", help="also run the stricter wrench-space LP check")
     c.set_defaults(func=run_check)
@@ -85,7 +86,7 @@ def _load(path: str) -> Any:
     except RecursionError:
         raise InputError(f"{p}: JSON nested too deeply") from None
     except ValueError as exc:  # an integer beyond Python's 4300-digit conversion limit
-        raise InputError(f"{p}: not usable JSON ({' '.join(str(exc).split())[:120]})") from None
+        raise InputError(f"{p}: not usable JSON ({one_line_text(exc)})") from None
 
 
 def _bad_constant(p: Path, c: str):

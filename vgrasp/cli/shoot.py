@@ -33,7 +33,8 @@ def register(subparsers) -> None:
                           "--grasp engine (default) the recorded hand must close on it and the engine decide")
     src.add_argument("--live", metavar="URL", nargs="?", const="ws://127.0.0.1:6437/v6.json", default=None,
                      help="gesture mode driven by the live Leap service (WebSocket v6, default "
-                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; a live session cannot resume, so an --out holding a run needs --fresh. "
+                          "ws://127.0.0.1:6437/v6.json), in real time; one subject; a live session cannot resume, "
+                          "so an --out holding a run needs --fresh. "
                           "The first --calibration-frames frames that show the hand are a warm-up: they calibrate "
                           "the user's hand model (used for every hand id of that side) and are consumed, not "
                           "played into the trials")
